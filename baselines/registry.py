@@ -1,9 +1,10 @@
 """The project's one algorithm registry (docs/model.md §5, §8).
 
-Six algorithms, every one a motion law flown by :func:`planner.executor.engine.run`:
+Seven algorithms, every one a motion law flown by :func:`planner.executor.engine.run`:
 
 - the paper's four (paper §3.1.1), flown in its two-phase deployment (assembly at ``T1``,
-  then the ready queue hands out polar-grid slots online);
+  then the ready queue hands out polar-grid slots online); the hybrid flies behind the
+  certified safety filter, ``hybrid-unfiltered`` is the same law without it;
 - two *planned* executions (beyond the paper): the slots of a layout are decided first (the
   ``compact`` NLP packing or the ``hex`` lattice), each UAV is assigned one by minimum sum of
   squared distances, and the hybrid law flies them there.
@@ -24,7 +25,8 @@ class Algorithm(enum.Enum):
     PURE_APF = "pure-apf"  # classical APF, two-phase (paper §3.1.1)
     PURE_PSO = "pure-pso"  # standard PSO, no repulsion, two-phase
     IPSO = "ipso"  # PSO + extra attraction on the best particle, two-phase
-    HYBRID = "hybrid"  # hybrid APF–PSO, two-phase (paper §2)
+    HYBRID = "hybrid"  # hybrid APF–PSO, two-phase (paper §2), behind the safety filter
+    HYBRID_UNFILTERED = "hybrid-unfiltered"  # the same law without the safety filter
     PLANNED_COMPACT = "planned-compact"  # compact NLP layout, assigned, flown with the hybrid law
     PLANNED_HEX = "planned-hex"  # hex-lattice layout, assigned, flown with the hybrid law
 
@@ -52,6 +54,7 @@ _LABELS = {
     Algorithm.PURE_PSO: "Pure PSO",
     Algorithm.IPSO: "IPSO",
     Algorithm.HYBRID: "Hybrid APF–PSO",
+    Algorithm.HYBRID_UNFILTERED: "Hybrid APF–PSO (no filter)",
     Algorithm.PLANNED_COMPACT: "Planned (compact NLP)",
     Algorithm.PLANNED_HEX: "Planned (hex lattice)",
 }
@@ -75,6 +78,8 @@ def make_law(algorithm):
     from planner.executor.laws import HybridLaw
 
     algorithm = parse_algorithm(algorithm)
+    if algorithm is Algorithm.HYBRID_UNFILTERED:
+        return HybridLaw(safety_filter=False)
     factory = {Algorithm.PURE_APF: PureAPF, Algorithm.PURE_PSO: PurePSO,
                Algorithm.IPSO: IPSO}.get(algorithm, HybridLaw)
     return factory()

@@ -32,6 +32,8 @@ __all__ = [
     "covered_distance_from_rest",
     "min_arrival_steps_from_rest",
     "min_arrival_time_from_rest",
+    "rest_to_rest_distance",
+    "rest_to_rest_steps",
 ]
 
 #: [m] Distances within this of ``arrive_tol`` count as arrived (conservative tie rule).
@@ -197,3 +199,66 @@ def min_arrival_time_from_rest(distance, *, dt: float, v_max: float, a_max: floa
     k = min_arrival_steps_from_rest(distance, dt=dt, v_max=v_max, a_max=a_max,
                                     arrive_tol=arrive_tol)
     return k * dt if np.ndim(k) == 0 else k.astype(float) * dt
+
+
+# ----------------------------------------------------------------- rest to rest
+def rest_to_rest_distance(steps, *, dt: float, v_max: float, a_max: float):
+    """Largest distance [m] the executor can cover in ``steps`` steps from rest and be at
+    rest once more one step later (docs/model.md §8).
+
+    Step ``j`` of ``k`` flies at speed ``v_j`` with ``|v_j - v_{j-1}| <= a_max dt``,
+    ``v_0 = 0`` and ``v_{k+1} = 0``, so ``v_j <= min(j, k + 1 - j) a_max dt`` and
+    ``v_j <= v_max``; the straight run at those caps attains::
+
+        R_k = dt * sum_{j=1..k} min(j a_max dt, (k + 1 - j) a_max dt, v_max).
+
+    Every shorter distance is reachable too (scale the speeds down), so the positions a UAV
+    at rest can be at rest at after ``k`` steps form the ball of radius ``R_k``.
+    """
+    _check_dynamics(dt, v_max, a_max)
+    k = np.asarray(steps)
+    if not np.issubdtype(k.dtype, np.integer) or np.any(k < 0):
+        raise ValueError("steps must be integers >= 0")
+    r = _rest_to_rest(k.astype(np.int64), dt, v_max, a_max)
+    return float(r) if r.ndim == 0 else r
+
+
+def _rest_to_rest(k: np.ndarray, dt: float, v_max: float, a_max: float) -> np.ndarray:
+    step = a_max * dt
+    kmax = int(k.max(initial=0))
+    j = np.arange(1, kmax + 1, dtype=float)
+    # speeds[k-1, j-1] = cap of step j in a run of k steps (0 beyond k)
+    kk = np.arange(1, kmax + 1, dtype=float)[:, None]
+    caps = np.minimum(np.minimum(j[None, :], kk + 1 - j[None, :]) * step, v_max)
+    table = np.concatenate([[0.0], dt * np.sum(np.maximum(caps, 0.0), axis=1)])
+    return table[k]
+
+
+def rest_to_rest_steps(distance, *, dt: float, v_max: float, a_max: float,
+                       arrive_tol: float = 0.0):
+    """Fewest steps ``k`` after which a UAV at rest can be within ``arrive_tol`` of a point
+    ``distance`` [m] away with a speed it can shed in one step (``<= a_max dt``): the least
+    ``k`` with ``R_k >= distance - arrive_tol`` (:func:`rest_to_rest_distance`; ties within
+    :data:`TIE_TOLERANCE_M` count as reached). No executor puts a UAV at rest on its slot
+    sooner; ``k dt`` is the time.
+
+    Parameters
+    ----------
+    distance : float or array_like of float, m, >= 0
+
+    Returns
+    -------
+    int or ndarray of int (same shape as ``distance``)
+    """
+    _check_dynamics(dt, v_max, a_max)
+    checks.positive("arrive_tol", arrive_tol, allow_zero=True)
+    d = checks.finite_array("distance", distance)
+    if np.any(d < 0):
+        raise ValueError("distance must be >= 0")
+    need = np.maximum(d - arrive_tol - TIE_TOLERANCE_M, 0.0)
+    # upper estimate of k: accelerate, cruise, brake
+    kmax = int(np.ceil(need.max(initial=0.0) / (v_max * dt)
+                       + 2 * np.ceil(v_max / (a_max * dt)) + 2))
+    table = _rest_to_rest(np.arange(kmax + 1), dt, v_max, a_max)
+    k = np.searchsorted(table, need, side="left")
+    return int(k) if k.ndim == 0 else k.astype(np.int64)

@@ -9,12 +9,12 @@ Two-phase mode (the paper's online heuristic):
 
 1. *Assembly* — every UAV's target is ``T1``.
 2. :func:`trigger` — the first UAV to reach the plane, ``|(p - T1) . n| < delta_plane`` at the
-   end of the step or a sign change of that offset during it (then it stops at the crossing
-   point ``p0 + s (p1 - p0)``, ``s = off0 / (off0 - off1)``), hovers; every other assembling UAV
-   of its trial joins the ready queue.
-3. :func:`arrivals` — a UAV within ``arrive_tolerance`` of its slot at the end of a step settles
-   on it (``v = 0``) and no longer moves, so deployed UAVs are exactly ``>= 2 R_s`` apart, as
-   their slots are.
+   end of the step or a sign change of that offset during it, takes the point where it
+   reached it (``p0 + s (p1 - p0)``, ``s = off0 / (off0 - off1)``) as its slot and brakes back
+   to it; every other assembling UAV of its trial joins the ready queue.
+3. :func:`arrivals` — a UAV within ``arrive_tolerance`` of its slot and slower than
+   ``arrive_speed_tolerance`` at the end of a step hovers; the next step stops it and it no
+   longer moves.
 4. :func:`ready_queue` — each step, in every trial with a queue, the queued UAV nearest ``T1``
    (the head) gets the first polar-grid candidate at least ``2 R_s`` from every occupied point
    (trigger point or slot handed out): the rule of the static ``grid`` layout
@@ -48,6 +48,7 @@ class DeployRules:
     ----------
     t1, normal : (3,) float — anchor point [m] and unit normal of the intercept plane
     plane_tolerance, arrive_tolerance : float, m — ``delta_plane`` and the hover radius
+    arrive_speed : float, m/s — the hover speed tolerance
     candidates : (M, 3) float, m — polar-grid candidate slots in choice order, world frame
     separation : float, m — ``2 R_s``, the least distance between occupied points
     """
@@ -56,6 +57,7 @@ class DeployRules:
     normal: np.ndarray
     plane_tolerance: float
     arrive_tolerance: float
+    arrive_speed: float
     candidates: np.ndarray
     separation: float
 
@@ -66,6 +68,7 @@ class DeployRules:
         return cls(t1=scenario.t1, normal=scenario.normal,
                    plane_tolerance=scenario.plane_tolerance,
                    arrive_tolerance=scenario.arrive_tolerance,
+                   arrive_speed=scenario.arrive_speed_tolerance,
                    candidates=scenario.to_world(grid.candidates()),
                    separation=2 * scenario.safety_radius)
 
@@ -132,31 +135,32 @@ def trigger(state: SwarmState, move: Move, rules: DeployRules) -> SwarmState:
     f = frac[tb, who]
     hit = p0[tb, who] + f[:, None] * (p1[tb, who] - p0[tb, who])
 
-    pos, vel, status = p1.copy(), state.vel.copy(), state.status.copy()
-    hover_step, trigger_step = state.hover_step.copy(), state.trigger_step.copy()
+    status, target, slot = state.status.copy(), state.target.copy(), state.slot.copy()
+    assign_step, trigger_step = state.assign_step.copy(), state.trigger_step.copy()
     clearance2 = state.clearance2.copy()
-    pos[tb, who] = hit
-    vel[tb, who] = 0.0
     status[tb] = np.where(status[tb] == Status.ASSEMBLING, Status.QUEUED, status[tb])
-    status[tb, who] = Status.HOVERING
-    hover_step[tb, who] = move.count
+    status[tb, who] = Status.ASSIGNED
+    target[tb, who] = hit
+    slot[tb, who] = hit
+    assign_step[tb, who] = move.count
     trigger_step[tb] = move.count
     clearance2[tb] = np.minimum(clearance2[tb], _sq_dist(rules.candidates, hit))
-    return state.replace(pos=pos, vel=vel, status=status, hover_step=hover_step,
+    return state.replace(status=status, target=target, slot=slot, assign_step=assign_step,
                          trigger_step=trigger_step, clearance2=clearance2)
 
 
 def arrivals(state: SwarmState, move: Move, rules: DeployRules) -> SwarmState:
-    """An assigned UAV closer than ``arrive_tolerance`` to its slot settles on it and hovers."""
-    arrived = (state.status == Status.ASSIGNED) & \
-        (np.linalg.norm(state.pos - state.target, axis=-1) < rules.arrive_tolerance)
+    """An assigned UAV at rest on its slot — closer than ``arrive_tolerance`` and slower than
+    ``arrive_speed_tolerance`` — hovers. Nothing is moved: the limiter's arrival guard brings
+    it there and its next step stops it (within ``a_max``, as that speed is at most
+    ``a_max dt``)."""
+    arrived = ((state.status == Status.ASSIGNED)
+               & (np.linalg.norm(state.pos - state.target, axis=-1) < rules.arrive_tolerance)
+               & (np.linalg.norm(state.vel, axis=-1) <= rules.arrive_speed))
     if not np.any(arrived):
         return state
-    return state.replace(
-        pos=np.where(arrived[..., None], state.target, state.pos),  # a jump < arrive_tol
-        vel=np.where(arrived[..., None], 0.0, state.vel),
-        status=np.where(arrived, np.int8(Status.HOVERING), state.status),
-        hover_step=np.where(arrived, move.count, state.hover_step))
+    return state.replace(status=np.where(arrived, np.int8(Status.HOVERING), state.status),
+                         hover_step=np.where(arrived, move.count, state.hover_step))
 
 
 def ready_queue(state: SwarmState, move: Move, rules: DeployRules) -> SwarmState:

@@ -23,7 +23,7 @@ import time
 
 import numpy as np
 
-from planner.executor import deployment, limiter, safety
+from planner.executor import audit, deployment, limiter, safety
 from planner.executor.deployment import DeployRules, Move
 from planner.executor.fields import pair_geometry
 from planner.executor.laws import BoundLaw, HybridLaw, MotionLaw, StepContext, bind_law
@@ -63,27 +63,34 @@ def _horizon_steps(scenario: Scenario, horizon_s) -> int:
     return int(np.ceil(horizon_s / scenario.dt - 1e-9))
 
 
-def _step(state: SwarmState, law_state, tally: SafetyTally, count: int, *, bound: BoundLaw,
-          rules: DeployRules, tiebreak: np.ndarray, uniforms: np.ndarray):
+def _step(state: SwarmState, law_state, tally: SafetyTally, kin: audit.KinematicTally,
+          count: int, *, bound: BoundLaw, rules: DeployRules, tiebreak: np.ndarray,
+          uniforms: np.ndarray, reference, filtered: bool):
     """One step: law, limiter, move, deployment stages, safety account."""
     sc = bound.scenario
     hovering = state.hovering
     geom = pair_geometry(state.pos, d_floor=bound.d_floor, tiebreak=tiebreak,
                          distance=tally.distance)
     ctx = StepContext(pos=state.pos, vel=state.vel, target=state.target, hovering=hovering,
-                      own_goal=state.status == Status.ASSIGNED, geom=geom, uniforms=uniforms)
+                      own_goal=state.status == Status.ASSIGNED, geom=geom, uniforms=uniforms,
+                      time_s=(count - 1) * sc.dt, reference=reference)
     v_star, law_state = bound.desired_velocity(ctx, law_state)
-    vel = limiter.limit_velocity(state.pos, state.vel, v_star, hovering, sc)
+    vel, braked = limiter.limit_velocity(state.pos, state.vel, v_star, hovering, sc,
+                                         goal=state.target, own_goal=ctx.own_goal,
+                                         filtered=filtered, distance=tally.distance)
     moved = state.replace(pos=state.pos + vel * sc.dt, vel=vel)
     new = deployment.advance(moved, Move(prev_pos=state.pos, count=count), rules)
-    return new, law_state, safety.tally_step(tally, state.pos, new.pos, sc)
+    tally = safety.tally_step(tally, state.pos, new.pos, sc)
+    kin = audit.audit_step(kin, state.pos, new.pos, state.vel, new.vel, sc)
+    return new, law_state, tally, kin, braked
 
 
 def run(scenario: Scenario, n: int, rngs: list[np.random.Generator], *,
         law: MotionLaw | BoundLaw | None = None, slots: np.ndarray | None = None,
         starts: np.ndarray | None = None, grid: PolarGrid | None = None,
         horizon_s: float | None = None, record: bool = False,
-        stop_when_settled: bool = True) -> RunResult:
+        stop_when_settled: bool = True, reference=None,
+        safety_filter: bool | None = None) -> RunResult:
     """Simulate ``len(rngs)`` independent trials of ``n`` UAVs.
 
     Parameters
@@ -101,6 +108,11 @@ def run(scenario: Scenario, n: int, rngs: list[np.random.Generator], *,
     horizon_s : float, s, optional — simulated time; default ``scenario.t_arrive``
     record : bool — keep the trajectory
     stop_when_settled : bool — stop once every UAV of every trial hovers (nothing can change)
+    reference : optional — a planned flight's time-parametrised reference, handed to the law
+        at every step (``StepContext.reference``) with the time ``StepContext.time_s``
+    safety_filter : bool, optional — fly behind the certified safety filter
+        (:mod:`planner.executor.limiter`); default: the law's own default
+        (:attr:`BoundLaw.safety_default`)
     """
     n = checks.count("n", n)
     if len(rngs) == 0:
@@ -120,6 +132,10 @@ def run(scenario: Scenario, n: int, rngs: list[np.random.Generator], *,
     state = deployment.initial_state(pos, rules, slots=slots)
     law_state = bound.init_state(state.pos, state.target)
     tally = safety.start_tally(state.pos, scenario)
+    kin = audit.start_audit(state.pos, scenario)
+    filtered = bound.safety_default if safety_filter is None else bool(safety_filter)
+    start_conflicts = safety.close_pairs(pos, scenario.start_separation)
+    brakes = np.zeros(batch, dtype=np.int64)
     draws = _Uniforms(rngs, n, bound.n_uniforms)
     traj = [state.pos] if record else None
 
@@ -128,8 +144,10 @@ def run(scenario: Scenario, n: int, rngs: list[np.random.Generator], *,
         if stop_when_settled and state.settled:
             steps = k
             break
-        state, law_state, tally = _step(state, law_state, tally, k + 1, bound=bound,
-                                        rules=rules, tiebreak=tiebreak, uniforms=draws.at(k))
+        state, law_state, tally, kin, braked = _step(
+            state, law_state, tally, kin, k + 1, bound=bound, rules=rules, tiebreak=tiebreak,
+            uniforms=draws.at(k), reference=reference, filtered=filtered)
+        brakes += braked
         if record:
             traj.append(state.pos)
 
@@ -140,4 +158,7 @@ def run(scenario: Scenario, n: int, rngs: list[np.random.Generator], *,
         trigger_step=state.trigger_step, violations=tally.violations,
         collisions=tally.collisions, min_pair_distance=tally.min_pair, steps=steps,
         horizon_steps=steps_total, wall_s=time.perf_counter() - wall0,
-        cpu_s=time.process_time() - cpu0, trajectory=np.stack(traj) if record else None)
+        cpu_s=time.process_time() - cpu0, max_speed_mps=kin.max_speed,
+        max_accel_mps2=kin.max_accel, min_altitude_m=kin.min_altitude,
+        ground_contacts=kin.ground_contacts, safety=filtered, filter_brakes=brakes,
+        start_conflicts=start_conflicts, trajectory=np.stack(traj) if record else None)

@@ -36,7 +36,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from planner.executor import fields
-from planner.executor.limiter import clamp_velocity, ground_guard  # re-exported
+from planner.executor.limiter import clamp_velocity  # re-exported
 from planner.executor.safety import braking_guard
 from planner.model import checks
 from planner.model.scenario import Scenario
@@ -53,7 +53,6 @@ __all__ = [
     "HybridState",
     "clamp_velocity",
     "braking_guard",
-    "ground_guard",
     "unit_vectors_from_uniforms",
     "DEFAULT_D_FLOOR",
 ]
@@ -116,6 +115,11 @@ class StepContext:
         Pairwise geometry of ``pos``.
     uniforms : (batch, n, k) float
         This step's ``U(0, 1)`` draws from each trial's own stream (``k = law.n_uniforms``).
+    time_s : float, s
+        Time at the start of the step (``step * dt``).
+    reference : object or None
+        The planned flight's time-parametrised reference (``run(reference=...)``), if any;
+        a law that tracks one reads it here together with ``time_s``.
     """
 
     pos: np.ndarray
@@ -125,6 +129,8 @@ class StepContext:
     own_goal: np.ndarray
     geom: fields.PairGeometry
     uniforms: np.ndarray
+    time_s: float = 0.0
+    reference: Any = None
 
 
 @dataclass(frozen=True)
@@ -155,6 +161,12 @@ class BoundLaw:
     def d_floor(self) -> float:
         """[m] distance clamp of the pair geometry the law is given."""
         return DEFAULT_D_FLOOR
+
+    @property
+    def safety_default(self) -> bool:
+        """Whether a run flies this law behind the safety filter unless told otherwise
+        (the law config's ``safety_filter``; off for a law that has none)."""
+        return bool(getattr(self.law, "safety_filter", False))
 
     def init_state(self, pos: np.ndarray, target: np.ndarray) -> Any:
         """Law-specific state (e.g. PSO memories) for ``pos`` ``(batch, n, 3)``."""
@@ -221,6 +233,7 @@ class HybridLaw:
     braking: bool = True  # cap approach speeds with the braking guard (not in the paper)
     brake_fraction: float = 0.4  # [-] a_brake = brake_fraction * scenario.a_max
     brake_stop_distance: float = 1.5  # [m] distance at which a braking pair comes to rest
+    safety_filter: bool = True  # fly behind the certified safety filter (docs/model.md §6)
     name: str = "hybrid"
     n_uniforms: int = 3
 

@@ -1,16 +1,35 @@
-"""The vehicle limits: the last word on every law's velocity (docs/model.md §3).
+"""The vehicle limits and the certified safety filter: the last word on every law's velocity
+(docs/model.md §3, §6).
 
-A motion law proposes a desired velocity ``v*``; whatever the law, the executor then applies
-the scenario's limits and integrates::
+A motion law proposes a desired velocity ``v*``; whatever the law, the executor then applies,
+in this order::
 
-    dv      = clip_norm(v* - v_t, a_max dt)
-    v_{t+1} = clip_norm(v_t + dv, v_max)
-    v_{t+1,z} = max(v_{t+1,z}, -min(sqrt(2 a_g z), z / dt))   (ground guard, a_g = ground_brake)
-    v_{t+1} = 0                                               (a hovering UAV)
+    v*  <- 0                                  a hovering UAV holds still
+    v*  <- v* min(1, P(|goal - x|) / |v*|)    arrival guard: a UAV bound for its own slot
+                                              never flies faster than it can stop there
+    c   =  clip_norm(v_t + clip_norm(v* - v_t, a_max dt), v_max)        the vehicle limits
+    v_{t+1} = c     if c's braking corridor clears the ground and (filter on) every other
+                    UAV's corridors by d_safe
+            = f     otherwise, f = (|v_t| - a_max dt)^+ v_t / |v_t|      (brake in line)
     x_{t+1} = x_t + v_{t+1} dt
 
-``a_max``, ``v_max``, ``ground_brake`` and ``dt`` are read from the
-:class:`~planner.model.scenario.Scenario` only.
+Both ``c`` and ``f`` satisfy ``|v_{t+1} - v_t| <= a_max dt`` and ``|v_{t+1}| <= v_max``; no
+later stage changes a velocity, so these are the limits of every step, arrival steps included.
+
+Braking corridor. With braking at ``b = a_max`` the speed sequence ``s, s - b dt, ...`` covers
+``L(s) = dt sum_{k=1..m} (s - k b dt)``, ``m = floor(s / (b dt))``. The corridor of a UAV at
+``x`` with velocity ``v`` is the segment ``[x, x + v/|v| L(|v|)]`` (a point at rest); the
+corridor of a candidate ``c`` is ``[x, x + c/|c| (|c| dt + L(|c|))]``: this step's motion
+followed by braking. Braking in line (``f``) keeps a UAV inside its corridor, and its next
+corridor is the tail of the current one.
+
+Certificate (docs/model.md §6). If every two corridors are at least ``d_safe`` apart and every
+corridor lies above ``ground_clearance`` at the start of a step, then so they are at the start
+of the next, and no two UAVs come within ``d_safe`` of each other, nor any UAV below the
+clearance, at any instant of the step: UAV ``i`` keeps ``c_i`` only if its candidate corridor
+clears both the candidate and the current corridor of every ``j``, whatever ``j`` then does.
+At ``t = 0`` the UAVs are at rest (corridors are points), so starts ``d_safe`` apart above the
+clearance suffice. Pairs that start closer are exempt while they are (they are reported).
 """
 
 from __future__ import annotations
@@ -19,7 +38,14 @@ import numpy as np
 
 from planner.model.scenario import Scenario
 
-__all__ = ["clamp_velocity", "ground_guard", "limit_velocity"]
+__all__ = ["clamp_velocity", "braking_length", "stop_speed", "arrival_guard",
+           "segment_distance", "limit_velocity", "FILTER_MARGIN_M", "ARRIVE_BRAKE_FRACTION"]
+
+#: [m] a candidate corridor must clear others by d_safe plus this (floating-point slack)
+FILTER_MARGIN_M = 1e-6
+#: [-] the arrival guard plans its stop with this fraction of a_max (the rest is room for
+#: the steering that keeps a UAV on the line to its slot)
+ARRIVE_BRAKE_FRACTION = 0.9
 
 
 def clamp_velocity(v: np.ndarray, v_desired: np.ndarray, *, a_max: float, v_max: float,
@@ -27,7 +53,8 @@ def clamp_velocity(v: np.ndarray, v_desired: np.ndarray, *, a_max: float, v_max:
     """Clip the velocity change to ``a_max dt`` and then the speed to ``v_max``.
 
     The speed clip is the projection onto the ``v_max`` ball, so the result also satisfies
-    ``|v_new - v| <= a_max dt`` whenever ``|v| <= v_max`` (what the makespan bound assumes).
+    ``|v_new - v| <= a_max dt`` whenever ``|v| <= v_max`` (both balls are convex and the
+    projection onto one does not leave the other's intersection with the segment).
     """
     dv = v_desired - v
     dv_norm = np.linalg.norm(dv, axis=-1, keepdims=True)
@@ -37,28 +64,125 @@ def clamp_velocity(v: np.ndarray, v_desired: np.ndarray, *, a_max: float, v_max:
     return v_new * np.minimum(1.0, v_max / np.maximum(speed, 1e-300))
 
 
-def ground_guard(pos: np.ndarray, v: np.ndarray, *, a_brake: float, dt: float) -> np.ndarray:
-    """Keep UAVs above the ground ``z = 0``: the descent rate is capped at
-    ``sqrt(2 a_brake z)`` (the speed from which ``a_brake`` stops at the ground) and at
-    ``z / dt`` (never through the ground in one step).
+def braking_length(speed, *, brake: float, dt: float) -> np.ndarray:
+    """``L(s)`` [m]: distance covered while braking from speed ``s`` at ``brake`` per step
+    (speeds ``s - k brake dt``, ``k = 1..m``, each held for ``dt``)."""
+    s = np.asarray(speed, dtype=float)
+    q = brake * dt
+    m = np.floor(s / q * (1 + 1e-12))
+    return dt * (m * s - q * m * (m + 1) / 2)
 
-    Raising a negative ``v_z`` toward 0 only lowers the speed, so ``|v| <= v_max`` still
-    holds; the descent cap is a further restriction of the reachable velocities, so every
-    bound of :mod:`planner.bounds` stays valid.
-    """
-    z = np.maximum(pos[..., 2], 0.0)
-    floor = -np.minimum(np.sqrt(2.0 * a_brake * z), z / dt)
-    if np.all(v[..., 2] >= floor):
+
+def stop_speed(distance, *, brake: float, dt: float) -> np.ndarray:
+    """Largest speed [m/s] from which braking at ``brake`` stops within ``distance`` [m],
+    including the step flown at that speed; ``distance / dt`` when that is smaller, so the
+    last step lands on the point exactly.
+
+    The speeds ``m brake dt, (m - 1) brake dt, ...`` cover ``brake dt^2 m (m + 1) / 2``; the
+    profile is that relation solved for ``m`` (the discrete counterpart of
+    ``sqrt(2 brake d)``)."""
+    d = np.maximum(np.asarray(distance, dtype=float), 0.0)
+    q = brake * dt * dt
+    m = np.sqrt(0.25 + 2.0 * d / q) - 0.5
+    return np.minimum(brake * dt * m, d / dt)
+
+
+def arrival_guard(pos: np.ndarray, v: np.ndarray, goal: np.ndarray, active: np.ndarray, *,
+                  brake: float, dt: float) -> np.ndarray:
+    """Cap the speed of the ``active`` UAVs at :func:`stop_speed` of their distance to
+    ``goal``: they can always come to rest on it and, once close, land on it exactly."""
+    if not np.any(active):
         return v
-    out = v.copy()
-    out[..., 2] = np.maximum(v[..., 2], floor)
-    return out
+    cap = stop_speed(np.linalg.norm(goal - pos, axis=-1), brake=brake, dt=dt)
+    speed = np.linalg.norm(v, axis=-1)
+    scale = np.where(active & (speed > cap), cap / np.maximum(speed, 1e-300), 1.0)
+    return v * scale[..., None]
+
+
+def segment_distance(p: np.ndarray, u: np.ndarray, q: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Least distance ``(batch, n, n)`` between segments ``p_i + s u_i`` and ``q_j + t w_j``,
+    ``s, t in [0, 1]`` (closest points of two segments, clamped, as in Ericson, *Real-Time
+    Collision Detection*, 2005, §5.1.9). Inputs ``(batch, n, 3)``; every dot product is a
+    Gram-matrix entry, so no ``(batch, n, n, 3)`` array is built."""
+    centre = p.mean(axis=1, keepdims=True)
+    p, q = p - centre, q - centre
+    tr = np.swapaxes
+    a = np.sum(u * u, axis=-1)[:, :, None]
+    e = np.sum(w * w, axis=-1)[:, None, :]
+    b = u @ tr(w, 1, 2)
+    c = np.sum(u * p, axis=-1)[:, :, None] - u @ tr(q, 1, 2)  # u_i . (p_i - q_j)
+    f = p @ tr(w, 1, 2) - np.sum(w * q, axis=-1)[:, None, :]  # w_j . (p_i - q_j)
+    rr = (np.sum(p * p, axis=-1)[:, :, None] + np.sum(q * q, axis=-1)[:, None, :]
+          - 2.0 * (p @ tr(q, 1, 2)))
+    tiny = 1e-18
+    a_ok, e_ok = a > tiny, e > tiny
+    a_s, e_s = np.where(a_ok, a, 1.0), np.where(e_ok, e, 1.0)
+    denom = a * e - b * b
+    s = np.where(denom > 1e-12 * a * e + tiny,
+                 np.clip((b * f - c * e) / np.where(denom > 0, denom, 1.0), 0.0, 1.0), 0.0)
+    t = (b * s + f) / e_s
+    low, high = t < 0.0, t > 1.0
+    s = np.where(low, np.clip(-c / a_s, 0.0, 1.0), np.where(high, np.clip((b - c) / a_s,
+                                                                        0.0, 1.0), s))
+    t = np.clip(t, 0.0, 1.0)
+    # degenerate segments (points)
+    s = np.where(a_ok, s, 0.0)
+    t = np.where(a_ok, np.where(e_ok, t, 0.0), np.where(e_ok, np.clip(f / e_s, 0.0, 1.0), 0.0))
+    s = np.where(a_ok & ~e_ok, np.clip(-c / a_s, 0.0, 1.0), s)
+    d2 = rr + s * s * a + t * t * e + 2.0 * s * c - 2.0 * t * f - 2.0 * s * t * b
+    return np.sqrt(np.maximum(d2, 0.0))
+
+
+def _corridor(v: np.ndarray, length: np.ndarray) -> np.ndarray:
+    """Corridor vectors ``v/|v| * length`` ``(batch, n, 3)`` (0 at rest)."""
+    speed = np.linalg.norm(v, axis=-1)
+    return v * (length / np.maximum(speed, 1e-300))[..., None]
 
 
 def limit_velocity(pos: np.ndarray, vel: np.ndarray, v_star: np.ndarray, hovering: np.ndarray,
-                   scenario: Scenario) -> np.ndarray:
-    """The velocity of the next step ``(batch, n, 3)`` [m/s]: ``v*`` clamped to the scenario's
-    ``a_max`` and ``v_max``, kept above the ground, 0 for ``hovering`` UAVs."""
-    v = clamp_velocity(vel, v_star, a_max=scenario.a_max, v_max=scenario.v_max, dt=scenario.dt)
-    v = ground_guard(pos, v, a_brake=scenario.ground_brake, dt=scenario.dt)
-    return np.where(hovering[..., None], 0.0, v)
+                   scenario: Scenario, *, goal: np.ndarray | None = None,
+                   own_goal: np.ndarray | None = None, filtered: bool = False,
+                   distance: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The velocity of the next step ``(batch, n, 3)`` [m/s] and, per trial, the number of
+    UAVs the safety filter made brake ``(batch,)``.
+
+    Parameters
+    ----------
+    pos, vel, v_star : (batch, n, 3) float — positions, velocities, the law's desired velocity
+    hovering : (batch, n) bool — UAVs holding their slot (v* = 0)
+    scenario : Scenario — ``a_max``, ``v_max``, ``dt``, ``safe_distance``, ``ground_clearance``
+    goal, own_goal : (batch, n, 3), (batch, n) bool, optional — the arrival guard's slots and
+        the UAVs it applies to
+    filtered : bool — apply the pair safety filter (the ground is always a constraint)
+    distance : (batch, n, n) float, optional — current pair distances (exempts pairs that are
+        already closer than ``d_safe``)
+    """
+    sc = scenario
+    dt, a_max = sc.dt, sc.a_max
+    v = np.where(hovering[..., None], 0.0, v_star)
+    if goal is not None and own_goal is not None:
+        v = arrival_guard(pos, v, goal, own_goal & ~hovering, brake=ARRIVE_BRAKE_FRACTION * a_max,
+                          dt=dt)
+    c = clamp_velocity(vel, v, a_max=a_max, v_max=sc.v_max, dt=dt)
+    c_len = np.linalg.norm(c, axis=-1)
+    c_len = c_len * dt + braking_length(c_len, brake=a_max, dt=dt)
+    u = _corridor(c, c_len)
+    accept = pos[..., 2] + np.minimum(u[..., 2], 0.0) >= sc.ground_clearance
+    speed = np.linalg.norm(vel, axis=-1)
+    f = vel * (np.maximum(speed - a_max * dt, 0.0) / np.maximum(speed, 1e-300))[..., None]
+    braked = np.zeros(pos.shape[0], dtype=np.int64)
+    n = pos.shape[1]
+    if filtered and n > 1:
+        w = _corridor(vel, braking_length(speed, brake=a_max, dt=dt))
+        need = sc.safe_distance + FILTER_MARGIN_M
+        d_cc = segment_distance(pos, u, pos, u)
+        d_co = segment_distance(pos, u, pos, w)
+        bad = (d_cc < need) | (d_co < need)
+        idx = np.arange(n)
+        bad[:, idx, idx] = False
+        if distance is not None:
+            bad &= distance >= sc.safe_distance  # pairs already too close are exempt
+        pair_ok = ~bad.any(axis=2)
+        braked = np.sum(accept & ~pair_ok & (np.any(c != f, axis=-1)), axis=1)
+        accept &= pair_ok
+    return np.where(accept[..., None], c, f), braked

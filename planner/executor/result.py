@@ -40,6 +40,14 @@ class RunResult:
     steps : int — steps simulated (the run stops early once every UAV hovers)
     horizon_steps : int — steps requested
     wall_s, cpu_s : float, s — for the whole batch
+    max_speed_mps, max_accel_mps2 : (batch,) float — largest speed and step acceleration
+        ``|v_{t+1} - v_t| / dt`` of any UAV (:mod:`planner.executor.audit`)
+    min_altitude_m : (batch,) float, m — lowest altitude of any UAV
+    ground_contacts : (batch,) int — onsets of a UAV below ``ground_clearance``
+    safety : bool — flown behind the safety filter
+    filter_brakes : (batch,) int — UAV-steps on which the safety filter overrode the law
+    start_conflicts : (batch,) int — pairs of starts closer than ``start_separation``
+        (only a caller's starts can have them; the filter's guarantee needs none)
     trajectory : (steps + 1, batch, n, 3) float or None
     """
 
@@ -61,6 +69,13 @@ class RunResult:
     horizon_steps: int
     wall_s: float
     cpu_s: float
+    max_speed_mps: np.ndarray
+    max_accel_mps2: np.ndarray
+    min_altitude_m: np.ndarray
+    ground_contacts: np.ndarray
+    safety: bool
+    filter_brakes: np.ndarray
+    start_conflicts: np.ndarray
     trajectory: np.ndarray | None = None
 
     @property
@@ -86,9 +101,12 @@ class RunResult:
             "wall_s": float(self.wall_s),
             "cpu_s": float(self.cpu_s),
             "status": [[Status(int(s)).name for s in row] for row in self.status],
+            "safety": bool(self.safety),
         }
         for name in ("start", "final_pos", "final_vel", "slot", "assign_step", "hover_step",
-                     "trigger_step", "violations", "collisions", "min_pair_distance"):
+                     "trigger_step", "violations", "collisions", "min_pair_distance",
+                     "max_speed_mps", "max_accel_mps2", "min_altitude_m", "ground_contacts",
+                     "filter_brakes", "start_conflicts"):
             doc[name] = _jsonable(getattr(self, name))
         if trajectory and self.trajectory is not None:
             doc["trajectory"] = _jsonable(self.trajectory)

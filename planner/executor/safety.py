@@ -24,7 +24,7 @@ import numpy as np
 from planner.executor import fields
 from planner.model.scenario import Scenario
 
-__all__ = ["braking_guard", "SafetyTally", "start_tally", "tally_step"]
+__all__ = ["braking_guard", "SafetyTally", "start_tally", "tally_step", "close_pairs"]
 
 
 def braking_guard(v_star: np.ndarray, geom: fields.PairGeometry, hovering: np.ndarray, *,
@@ -141,3 +141,12 @@ def tally_step(tally: SafetyTally, p0: np.ndarray, p1: np.ndarray,
         collisions=tally.collisions + np.sum((seg < scenario.collide_distance)
                                              & (start_d >= scenario.collide_distance), axis=1),
         min_pair=np.minimum(tally.min_pair, seg.min(axis=1)))
+
+
+def close_pairs(pos: np.ndarray, distance: float) -> np.ndarray:
+    """Number of pairs closer than ``distance`` in each trial of ``pos`` ``(batch, n, 3)``."""
+    n = pos.shape[1]
+    if n < 2 or distance <= 0:
+        return np.zeros(pos.shape[0], dtype=np.int64)
+    iu = _upper(n)
+    return np.sum(fields.pair_distance(pos)[:, iu[0], iu[1]] < distance, axis=1)

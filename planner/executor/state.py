@@ -76,8 +76,8 @@ class SwarmState:
 
     @property
     def settled(self) -> bool:
-        """Every UAV of every trial hovers: no later step can change anything."""
-        return bool(np.all(self.status == Status.HOVERING))
+        """Every UAV of every trial hovers at rest: no later step can change anything."""
+        return bool(np.all(self.status == Status.HOVERING)) and not np.any(self.vel)
 
     def replace(self, **changes) -> "SwarmState":
         """A copy with ``changes`` (the arrays not named are shared, never written)."""

@@ -61,6 +61,9 @@ class Scenario:
     collide_distance: float = 0.5  # [m] d_collide, pair closer than this collides (docs/model.md §6)
     min_altitude: float = 1.0  # [m] lowest admissible slot altitude above ground z = 0
     ground_brake: float | None = None  # [m/s^2] ground guard's deceleration; None: a_max / 2
+    arrive_speed_tolerance: float = 0.5  # [m/s] at rest: a UAV this slow at its slot hovers
+    ground_clearance: float = 0.0  # [m] lowest altitude a UAV may fly at; below it is a contact
+    start_separation: float | None = None  # [m] least distance of sampled starts; None: d_safe
 
     def __post_init__(self) -> None:
         for name in _VECTORS:
@@ -73,12 +76,30 @@ class Scenario:
                                                                  self.ground_brake))
         object.__setattr__(self, "min_altitude",
                            checks.positive("min_altitude", self.min_altitude, allow_zero=True))
+        object.__setattr__(self, "ground_clearance",
+                           checks.positive("ground_clearance", self.ground_clearance,
+                                           allow_zero=True))
+        if self.start_separation is None:
+            object.__setattr__(self, "start_separation", self.safe_distance)
+        object.__setattr__(self, "start_separation",
+                           checks.positive("start_separation", self.start_separation,
+                                           allow_zero=True))
+        object.__setattr__(self, "arrive_speed_tolerance",
+                           checks.positive("arrive_speed_tolerance",
+                                           self.arrive_speed_tolerance))
+        if self.arrive_speed_tolerance > self.a_max * self.dt:
+            raise ValueError(
+                f"arrive_speed_tolerance ({self.arrive_speed_tolerance} m/s) must be at most "
+                f"a_max * dt = {self.a_max * self.dt:g} m/s: a UAV that hovers stops in one "
+                "step within the acceleration limit")
         if self.ground_brake >= self.a_max:
             raise ValueError(f"ground_brake ({self.ground_brake} m/s^2) must be below a_max "
                              f"({self.a_max} m/s^2): the ground guard brakes within the "
                              "vehicle's acceleration limit")
-        if self.start_low[2] < 0:
-            raise ValueError(f"start_low z must be >= 0 (the ground), got {self.start_low[2]}")
+        if self.start_low[2] < self.ground_clearance:
+            raise ValueError(f"start_low z must be >= ground_clearance "
+                             f"({self.ground_clearance} m above the ground z = 0), "
+                             f"got {self.start_low[2]}")
         track = np.subtract(self.p_start, self.p_end)
         length = float(np.linalg.norm(track))
         if length == 0.0:
@@ -165,8 +186,41 @@ class Scenario:
         return self.to_world(plane_points)[..., 2]
 
     def sample_starts(self, n: int, rng: np.random.Generator) -> np.ndarray:
-        """``n`` start positions uniform in the start box, ``(n, 3)`` [m]."""
-        return rng.uniform(self.start_low, self.start_high, size=(n, 3))
+        """``n`` start positions uniform in the start box, at least ``start_separation``
+        apart, ``(n, 3)`` [m].
+
+        Candidates are drawn uniformly in blocks of ``n`` and kept in order when they clear
+        every kept one (random sequential addition), so the result depends on ``rng`` alone.
+        With ``start_separation = 0`` this is one uniform draw of ``n`` points.
+
+        Raises
+        ------
+        ValueError
+            The box cannot hold ``n`` points that far apart (no success within ``50 n +
+            1000`` candidates).
+        """
+        n = checks.count("n", n)
+        sep = self.start_separation
+        if sep == 0.0:
+            return rng.uniform(self.start_low, self.start_high, size=(n, 3))
+        kept = np.empty((n, 3))
+        count, drawn, limit = 0, 0, 50 * n + 1000
+        sep2 = sep * sep
+        while count < n:
+            if drawn >= limit:
+                raise ValueError(
+                    f"start_separation: the start box {self.start_low}..{self.start_high} "
+                    f"did not fit {n} starts {sep} m apart ({count} placed in {drawn} "
+                    "candidates); enlarge the box or lower start_separation")
+            block = rng.uniform(self.start_low, self.start_high, size=(n, 3))
+            drawn += n
+            for p in block:
+                if count == 0 or np.min(np.sum((kept[:count] - p) ** 2, axis=1)) >= sep2:
+                    kept[count] = p
+                    count += 1
+                    if count == n:
+                        break
+        return kept
 
     def to_dict(self) -> dict:
         """JSON-ready fields plus the derived geometry."""
