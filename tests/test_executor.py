@@ -20,7 +20,7 @@ from planner.executor.laws import (
     StepContext,
     bind_law,
 )
-from planner.executor.limiter import clamp_velocity, ground_guard
+from planner.executor.limiter import clamp_velocity
 from planner.executor.safety import _segment_min_distance
 from planner.executor.state import SwarmState
 from planner.model.rng import trial_rngs
@@ -41,6 +41,7 @@ def _assert_same(a, b, k_a=slice(None), k_b=slice(None)):
 
 # ------------------------------------------------------------------ stages on hand-built states
 RULES = DeployRules(t1=np.zeros(3), normal=np.array([1.0, 0, 0]), plane_tolerance=0.1,
+                    arrive_speed=0.5, stop_speed=1.0,
                     arrive_tolerance=0.1,
                     candidates=np.array([[0.0, 0, 0], [0, 1, 0], [0, 5, 0], [0, 0, 6]]),
                     separation=4.0)
@@ -89,15 +90,15 @@ def test_trigger_stage():
     assert _unchanged(state, snap)  # pure
 
     hit = np.array([0.0, 3, 0])  # crossing at s = 1/2 of (-1, 2, 0) -> (1, 4, 0)
-    assert np.allclose(out.pos[0, 1], hit)
-    assert np.array_equal(out.pos[0, ::2], new[0, ::2])
-    assert np.allclose(out.pos[1:], new[1:], rtol=0, atol=1e-15)
-    assert out.status.tolist() == [[Q, H, Q], [H, Q, Q], [A, A, A], [H, Q, S]]
+    # the trigger UAV takes the crossing point as its slot and must brake back to it:
+    # nothing is moved or stopped here (no instant stop)
+    assert np.array_equal(out.pos, new) and np.array_equal(out.vel, state.vel)
+    assert np.allclose(out.slot[0, 1], hit) and np.allclose(out.target[0, 1], hit)
+    assert np.allclose(out.slot[1, 0], new[1, 0])
+    assert out.status.tolist() == [[Q, S, Q], [S, Q, Q], [A, A, A], [H, Q, S]]
     assert out.trigger_step.tolist() == [7, 7, -1, 2]
-    assert out.hover_step.tolist() == [[-1, 7, -1], [7, -1, -1], [-1] * 3, [-1] * 3]
-    vel = np.ones((4, 3, 3))
-    vel[0, 1] = vel[1, 0] = 0.0
-    assert np.array_equal(out.vel, vel)
+    assert out.assign_step[0, 1] == 7 and out.assign_step[1, 0] == 7
+    assert np.array_equal(out.hover_step, state.hover_step)
     # clearance of candidates (0,0,0), (0,1,0), (0,5,0), (0,0,6) to the trigger points
     assert np.allclose(out.clearance2[0], [9, 4, 4, 45])
     assert np.allclose(out.clearance2[1], [0.05**2, 0.05**2 + 1, 0.05**2 + 25, 0.05**2 + 36])
@@ -110,18 +111,20 @@ def test_trigger_stage_without_candidates_returns_its_input():
 
 
 def test_arrivals_stage():
-    target = np.zeros((1, 4, 3))
-    pos = np.array([[[0.05, 0, 0], [0.1, 0, 0], [0, 0, 0], [0, 0, 0]]])
-    state = _state(pos, [[S, S, Q, L]], target=target)
+    target = np.zeros((1, 5, 3))
+    # landed and slow / landed within 1e-9 / landed but too fast to stop in one step /
+    # 0.05 m off (the limiter has not flown the landing step yet) / queued at the point
+    pos = np.array([[[0, 0, 0], [1e-10, 0, 0], [0, 0, 0], [0.05, 0, 0], [0, 0, 0]]])
+    state = _state(pos, [[S, S, S, S, Q]], target=target)
+    state = state.replace(vel=np.array([[[0.9, 0, 0], [0, 0.5, 0], [1.2, 0, 0], [0, 0, 0],
+                                         [0, 0, 0]]]))
     snap = _snapshot(state)
     out = deployment.arrivals(state, Move(pos, 12), RULES)
     assert _unchanged(state, snap)
-    assert out.status.tolist() == [[H, S, Q, L]]  # 0.1 is not < arrive_tolerance
-    assert out.hover_step.tolist() == [[12, -1, -1, -1]]
-    assert np.array_equal(out.pos[0, 0], [0, 0, 0])  # settles on its slot
-    assert np.array_equal(out.pos[0, 1:], pos[0, 1:])
-    assert np.array_equal(out.vel[0, 0], [0, 0, 0]) and np.all(out.vel[0, 1:] == 1)
-    nobody = _state(pos[:, 1:], [[S, Q, L]], target=target[:, 1:])
+    assert out.status.tolist() == [[H, H, S, S, Q]]
+    assert out.hover_step.tolist() == [[12, 12, -1, -1, -1]]
+    assert np.array_equal(out.pos, pos) and np.array_equal(out.vel, state.vel)  # moves nothing
+    nobody = _state(pos[:, 2:], [[S, S, Q]], target=target[:, 2:])
     assert deployment.arrivals(nobody, Move(pos, 1), RULES) is nobody
 
 
@@ -263,17 +266,12 @@ def test_a_max_changes_the_run_and_bounds_every_step():
 
 
 def _velocity_changes(res):
-    """``|v_{k+1} - v_k|`` [m/s] of every UAV and step, from the recorded positions, except
-    steps next to a UAV settling on its slot and steps where the ground guard acted."""
+    """``|v_{k+1} - v_k|`` [m/s] of every UAV and every step, from the recorded positions
+    alone (no exception: arrival, landing and ground steps included)."""
     sc, traj = res.scenario, res.trajectory
     v = np.diff(traj, axis=0) / sc.dt  # v[k]: velocity of step k + 1
     v_prev = np.concatenate([np.zeros_like(v[:1]), v[:-1]])  # from rest
-    k = np.arange(len(v))[:, None, None]
-    settle = (res.hover_step[None] == k) | (res.hover_step[None] == k + 1)
-    z = np.maximum(traj[:-1, ..., 2], 0.0)
-    floor = -np.minimum(np.sqrt(2 * sc.ground_brake * z), z / sc.dt)
-    guarded = np.abs(v[..., 2] - floor) < 1e-9
-    return np.linalg.norm(v - v_prev, axis=-1)[~settle & ~guarded]
+    return np.linalg.norm(v - v_prev, axis=-1).ravel()
 
 
 # ------------------------------------------------------------------ whole runs
@@ -312,21 +310,27 @@ def test_paper_scenario_hybrid_invariants(n):
     if n <= 15:
         assert np.all(m.deployed == n)
     else:  # the paper's 10 m grid runs out of slots: the rest of the queue holds position
-        assert np.all(np.isin(res.status, [Status.HOVERING, Status.HOLDING]))
-        assert np.all(m.holding >= 1) and np.all(m.deployed + m.holding == n)
+        # (a few may still be braking onto their slots at t_arrive)
+        assert np.all(np.isin(res.status, [Status.HOVERING, Status.HOLDING, Status.ASSIGNED]))
+        assert np.all(m.holding >= 1)
 
 
-def test_vehicle_limits_hold_along_trajectory():
-    res = run(SC, 10, trial_rngs(3, 10, 2), record=True)
+@pytest.mark.parametrize("algorithm", ["hybrid", "hybrid-unfiltered", "pure-apf", "pure-pso",
+                                       "ipso"])
+def test_vehicle_limits_hold_along_trajectory(algorithm):
+    res = run(SC, 10, trial_rngs(3, 10, 2), law=make_law(algorithm), record=True)
     speed = np.linalg.norm(np.diff(res.trajectory, axis=0), axis=-1) / SC.dt
-    k = np.arange(len(speed))[:, None, None]
-    settle = res.hover_step[None] == k + 1  # the settling jump is < arrive_tolerance
-    assert np.all(speed[~settle] <= SC.v_max * (1 + 1e-12))
-    assert np.all(speed[settle] <= SC.v_max + SC.arrive_tolerance / SC.dt)
+    assert np.all(speed <= SC.v_max * (1 + 1e-12))  # every step, no exception
     assert np.all(_velocity_changes(res) <= SC.a_max * SC.dt * (1 + 1e-9))
-    # hovering UAVs never move again
-    after = (k + 1 >= res.hover_step[None]) & (res.hover_step[None] >= 0)
-    assert np.all(speed[after & ~settle] == 0)
+    assert res.max_speed_mps.max() <= SC.v_max * (1 + 1e-12)
+    assert res.max_accel_mps2.max() <= SC.a_max * (1 + 1e-9)
+    assert np.all(res.trajectory[..., 2] >= SC.ground_clearance)
+    # a hovering UAV sits on its slot, and from the step after it lands it never moves
+    k = np.arange(len(speed))[:, None, None]
+    after = (k >= res.hover_step[None]) & (res.hover_step[None] >= 0)
+    assert np.all(speed[after] == 0)
+    hov = res.status == Status.HOVERING
+    assert np.all(np.linalg.norm(res.final_pos - res.slot, axis=-1)[hov] <= 1e-9)
 
 
 def test_clamp_velocity_limits():
@@ -395,7 +399,8 @@ def test_horizon_and_early_stop():
     res = run(SC, 4, trial_rngs(1, 4, 2))
     assert res.steps < SC.arrive_steps  # everyone hovered before t_arrive
     assert np.all(res.status == Status.HOVERING)
-    assert res.steps == res.hover_step.max()
+    assert res.steps == res.hover_step.max() + 1  # one step more: the last one stops
+    assert not np.any(res.final_vel)
 
 
 def test_result_to_dict_is_strict_json():
@@ -444,10 +449,3 @@ def test_no_uav_goes_below_ground(algorithm):
     assert res.trajectory[..., 2].min() >= -1e-12
 
 
-def test_ground_guard_caps_descent():
-    pos = np.array([[[0, 0, 10.0], [0, 0, 0.05], [0, 0, 3.0]]])
-    v = np.array([[[0, 0, -15.0], [3, 0, -15.0], [0, 0, 5.0]]])
-    out = ground_guard(pos, v, a_brake=5.0, dt=0.1)
-    assert out[0, 0, 2] == pytest.approx(-10.0)  # sqrt(2 * 5 * 10)
-    assert out[0, 1, 2] == pytest.approx(-0.5)  # z / dt: lands exactly, never through
-    assert out[0, 2, 2] == 5.0 and out[0, 1, 0] == 3.0

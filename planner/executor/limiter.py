@@ -7,6 +7,9 @@ in this order::
     v*  <- 0                                  a hovering UAV holds still
     v*  <- v* min(1, P(|goal - x|) / |v*|)    arrival guard: a UAV bound for its own slot
                                               never flies faster than it can stop there
+    v*  <- (goal - x) / dt                    landing: within arrive_tolerance, slower than
+                                              arrive_speed_tolerance, when that step and the
+                                              stop after it are both within a_max dt
     c   =  clip_norm(v_t + clip_norm(v* - v_t, a_max dt), v_max)        the vehicle limits
     v_{t+1} = c     if c's braking corridor clears the ground and (filter on) every other
                     UAV's corridors by d_safe
@@ -38,7 +41,7 @@ import numpy as np
 
 from planner.model.scenario import Scenario
 
-__all__ = ["clamp_velocity", "braking_length", "stop_speed", "arrival_guard",
+__all__ = ["clamp_velocity", "braking_length", "stop_speed", "arrival_guard", "landing",
            "segment_distance", "limit_velocity", "FILTER_MARGIN_M", "ARRIVE_BRAKE_FRACTION"]
 
 #: [m] a candidate corridor must clear others by d_safe plus this (floating-point slack)
@@ -74,17 +77,20 @@ def braking_length(speed, *, brake: float, dt: float) -> np.ndarray:
 
 
 def stop_speed(distance, *, brake: float, dt: float) -> np.ndarray:
-    """Largest speed [m/s] from which braking at ``brake`` stops within ``distance`` [m],
-    including the step flown at that speed; ``distance / dt`` when that is smaller, so the
-    last step lands on the point exactly.
+    """Largest speed [m/s] from which one step at that speed and then braking in line at
+    ``brake`` (:func:`braking_length`) stay within ``distance`` [m]; ``distance / dt`` below
+    one braking step, so the last step lands on the point exactly.
 
-    The speeds ``m brake dt, (m - 1) brake dt, ...`` cover ``brake dt^2 m (m + 1) / 2``; the
-    profile is that relation solved for ``m`` (the discrete counterpart of
-    ``sqrt(2 brake d)``)."""
+    The covered distance ``g(v) = dt v + L(v)`` is increasing and piecewise linear: on
+    ``m q <= v < (m + 1) q`` (``q = brake dt``) it is ``dt ((m + 1) v - q m (m + 1) / 2)``,
+    and ``g(m q) = dt q m (m + 1) / 2``. So ``m`` is the largest integer with
+    ``g(m q) <= d`` and ``v = (d / dt + q m (m + 1) / 2) / (m + 1)`` (the discrete
+    counterpart of ``sqrt(2 brake d)``)."""
     d = np.maximum(np.asarray(distance, dtype=float), 0.0)
-    q = brake * dt * dt
-    m = np.sqrt(0.25 + 2.0 * d / q) - 0.5
-    return np.minimum(brake * dt * m, d / dt)
+    q = brake * dt
+    m = np.floor(np.sqrt(0.25 + 2.0 * d / (q * dt)) - 0.5)
+    m = np.where(dt * q * m * (m + 1) / 2 > d, m - 1, m)  # guard the floor against rounding
+    return (d / dt + q * m * (m + 1) / 2) / (m + 1)
 
 
 def arrival_guard(pos: np.ndarray, v: np.ndarray, goal: np.ndarray, active: np.ndarray, *,
@@ -97,6 +103,23 @@ def arrival_guard(pos: np.ndarray, v: np.ndarray, goal: np.ndarray, active: np.n
     speed = np.linalg.norm(v, axis=-1)
     scale = np.where(active & (speed > cap), cap / np.maximum(speed, 1e-300), 1.0)
     return v * scale[..., None]
+
+
+def landing(pos: np.ndarray, vel: np.ndarray, v: np.ndarray, goal: np.ndarray,
+            active: np.ndarray, *, capture_radius: float, capture_speed: float, a_max: float,
+            dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """The landing step: an ``active`` UAV closer than ``capture_radius`` to its goal and no
+    faster than ``capture_speed`` flies ``u = (goal - x) / dt`` when ``|u - v_t|`` and
+    ``|u|`` are both at most ``a_max dt`` (this step and the stop after it are within the
+    limit). Returns the velocities and the ``(batch, n)`` mask of landing UAVs."""
+    u = (goal - pos) / dt
+    step = a_max * dt * (1 + 1e-12)
+    land = (active & (np.linalg.norm(goal - pos, axis=-1) < capture_radius)
+            & (np.linalg.norm(vel, axis=-1) <= capture_speed)
+            & (np.linalg.norm(u - vel, axis=-1) <= step) & (np.linalg.norm(u, axis=-1) <= step))
+    if not np.any(land):
+        return v, land
+    return np.where(land[..., None], u, v), land
 
 
 def segment_distance(p: np.ndarray, u: np.ndarray, q: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -161,9 +184,13 @@ def limit_velocity(pos: np.ndarray, vel: np.ndarray, v_star: np.ndarray, hoverin
     dt, a_max = sc.dt, sc.a_max
     v = np.where(hovering[..., None], 0.0, v_star)
     if goal is not None and own_goal is not None:
-        v = arrival_guard(pos, v, goal, own_goal & ~hovering, brake=ARRIVE_BRAKE_FRACTION * a_max,
-                          dt=dt)
+        active = own_goal & ~hovering
+        v = arrival_guard(pos, v, goal, active, brake=ARRIVE_BRAKE_FRACTION * a_max, dt=dt)
+        v, land = landing(pos, vel, v, goal, active, capture_radius=sc.arrive_tolerance,
+                          capture_speed=sc.arrive_speed_tolerance, a_max=a_max, dt=dt)
     c = clamp_velocity(vel, v, a_max=a_max, v_max=sc.v_max, dt=dt)
+    if goal is not None and own_goal is not None and np.any(land):
+        c = np.where(land[..., None], v, c)  # exact: within both limits by construction
     c_len = np.linalg.norm(c, axis=-1)
     c_len = c_len * dt + braking_length(c_len, brake=a_max, dt=dt)
     u = _corridor(c, c_len)
@@ -175,14 +202,47 @@ def limit_velocity(pos: np.ndarray, vel: np.ndarray, v_star: np.ndarray, hoverin
     if filtered and n > 1:
         w = _corridor(vel, braking_length(speed, brake=a_max, dt=dt))
         need = sc.safe_distance + FILTER_MARGIN_M
-        d_cc = segment_distance(pos, u, pos, u)
-        d_co = segment_distance(pos, u, pos, w)
-        bad = (d_cc < need) | (d_co < need)
-        idx = np.arange(n)
-        bad[:, idx, idx] = False
-        if distance is not None:
-            bad &= distance >= sc.safe_distance  # pairs already too close are exempt
-        pair_ok = ~bad.any(axis=2)
-        braked = np.sum(accept & ~pair_ok & (np.any(c != f, axis=-1)), axis=1)
-        accept &= pair_ok
+        exempt = None if distance is None else distance < sc.safe_distance
+        bad = _conflicts(pos, u, w, u, need, exempt)
+        first = ~bad.any(axis=2)
+        if not np.all(first | ~accept):
+            # second try for the UAVs refused: slide, i.e. drop the approach toward every
+            # neighbour it conflicts with; checked against the others' final choices
+            # (accepted: their candidate; refused: their slide or a brake inside w)
+            v2 = _slide(pos, v, bad)
+            c2 = clamp_velocity(vel, v2, a_max=a_max, v_max=sc.v_max, dt=dt)
+            c2_len = np.linalg.norm(c2, axis=-1)
+            u2 = _corridor(c2, c2_len * dt + braking_length(c2_len, brake=a_max, dt=dt))
+            retry = accept & ~first
+            u_other = np.where(retry[..., None], u2, u)
+            ground2 = pos[..., 2] + np.minimum(u2[..., 2], 0.0) >= sc.ground_clearance
+            ok2 = ~_conflicts(pos, u2, w, u_other, need, exempt).any(axis=2) & ground2 & retry
+            c = np.where(ok2[..., None], c2, c)
+            first |= ok2
+        braked = np.sum(accept & ~first & np.any(c != f, axis=-1), axis=1)
+        accept &= first
     return np.where(accept[..., None], c, f), braked
+
+
+def _conflicts(pos, u, w, u_other, need, exempt):
+    """``(batch, n, n)`` bool: corridor ``u_i`` comes within ``need`` of ``j``'s current
+    corridor ``w_j`` or its chosen corridor ``u_other_j`` (self pairs and exempt pairs
+    excluded)."""
+    bad = (segment_distance(pos, u, pos, u_other) < need) | (segment_distance(pos, u, pos, w)
+                                                            < need)
+    idx = np.arange(pos.shape[1])
+    bad[:, idx, idx] = False
+    if exempt is not None:
+        bad &= ~exempt
+    return bad
+
+
+def _slide(pos: np.ndarray, v: np.ndarray, bad: np.ndarray) -> np.ndarray:
+    """``v_i`` less its approach speed toward each neighbour ``j`` with ``bad_ij`` (no
+    ``(batch, n, n, 3)`` array: the sums over ``j`` are matrix products)."""
+    xv = np.sum(pos * v, axis=-1)
+    rel = v @ np.swapaxes(pos, 1, 2) - xv[:, :, None]  # v_i . (x_j - x_i)
+    sq = np.sum(pos * pos, axis=-1)
+    d2 = sq[:, :, None] + sq[:, None, :] - 2.0 * (pos @ np.swapaxes(pos, 1, 2))
+    coef = np.where(bad & (rel > 0), rel / np.maximum(d2, 1e-12), 0.0)  # along x_j - x_i
+    return v - (coef @ pos - coef.sum(axis=2)[..., None] * pos)

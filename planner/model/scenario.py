@@ -56,12 +56,12 @@ class Scenario:
     v_max: float = 15.0  # [m/s] speed clamp (docs/model.md §3 interpretation)
     a_max: float = 10.0  # [m/s^2] acceleration clamp (docs/model.md §3 interpretation)
     plane_tolerance: float = 0.1  # [m] delta_plane, §2.4 eq. for planar arrival
-    arrive_tolerance: float = 0.1  # [m] a UAV this close to its slot hovers (docs/model.md §4)
+    arrive_tolerance: float = 0.1  # [m] capture radius: this close and slow, a UAV lands on its slot (docs/model.md §4)
     safe_distance: float = 2.0  # [m] d_safe, pair closer than this is a violation (docs/model.md §6)
     collide_distance: float = 0.5  # [m] d_collide, pair closer than this collides (docs/model.md §6)
     min_altitude: float = 1.0  # [m] lowest admissible slot altitude above ground z = 0
     ground_brake: float | None = None  # [m/s^2] ground guard's deceleration; None: a_max / 2
-    arrive_speed_tolerance: float = 0.5  # [m/s] at rest: a UAV this slow at its slot hovers
+    arrive_speed_tolerance: float = 0.5  # [m/s] capture speed: only a UAV this slow lands (docs/model.md §4)
     ground_clearance: float = 0.0  # [m] lowest altitude a UAV may fly at; below it is a contact
     start_separation: float | None = None  # [m] least distance of sampled starts; None: d_safe
 
@@ -87,11 +87,6 @@ class Scenario:
         object.__setattr__(self, "arrive_speed_tolerance",
                            checks.positive("arrive_speed_tolerance",
                                            self.arrive_speed_tolerance))
-        if self.arrive_speed_tolerance > self.a_max * self.dt:
-            raise ValueError(
-                f"arrive_speed_tolerance ({self.arrive_speed_tolerance} m/s) must be at most "
-                f"a_max * dt = {self.a_max * self.dt:g} m/s: a UAV that hovers stops in one "
-                "step within the acceleration limit")
         if self.ground_brake >= self.a_max:
             raise ValueError(f"ground_brake ({self.ground_brake} m/s^2) must be below a_max "
                              f"({self.a_max} m/s^2): the ground guard brakes within the "

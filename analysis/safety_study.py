@@ -1,0 +1,199 @@
+"""Safety study: collisions, separation, ground contacts and vehicle limits over many trials,
+swarm sizes and start boxes (docs/model.md §6).
+
+``python -m analysis.safety_study --out results/safety`` flies every ``(box, algorithm, N)``
+cell for ``--trials`` trials and writes one row per cell to ``safety.csv`` (and
+``safety.json``), with a figure ``safety.png`` of the closest approach per cell against
+``d_safe`` and ``d_collide``. Boxes: ``paper`` is the scenario's start box (100 x 100 x 50 m
+in the paper scenario), ``box20`` a 20 x 20 x 10 m box on the ground under the same
+threat.
+
+Everything is counted in continuous time (straight segments between steps); the closest
+approach is the smallest pair distance of any two UAVs at any instant of any trial.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from planner.cli import (Parser, add_scenario_option, emit, output_path, positive_int,
+                         run_main, scenario_from)
+
+BOXES = {"paper": None, "box20": ((-10.0, -10.0, 0.0), (10.0, 10.0, 10.0))}
+DEFAULT_SIZES = (5, 10, 15, 20, 25, 30, 40, 50, 75, 100)
+COLUMNS = ("box", "algorithm", "n", "trials", "safety", "collisions", "violations",
+           "ground_contacts", "start_conflicts", "min_pair_m", "max_speed_mps",
+           "max_accel_mps2", "min_altitude_m", "filter_brakes_per_trial", "deployed_mean",
+           "cpu_s")
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = Parser(prog="python -m analysis.safety_study", description=__doc__.split("\n\n")[0],
+               formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--sizes", default=",".join(map(str, DEFAULT_SIZES)),
+                   help="comma-separated swarm sizes (default %(default)s)")
+    p.add_argument("--trials", type=positive_int, default=200,
+                   help="trials per cell (default %(default)s)")
+    p.add_argument("--chunk", type=positive_int, default=50,
+                   help="trials simulated as one batch (memory; default %(default)s)")
+    p.add_argument("--boxes", default="paper,box20",
+                   help=f"start boxes, of {', '.join(BOXES)} (default %(default)s)")
+    p.add_argument("--algorithms", default="hybrid,planned-hex",
+                   help="algorithms from the registry (default %(default)s)")
+    p.add_argument("--seed", type=int, default=0, help="root seed (default %(default)s)")
+    add_scenario_option(p)
+    p.add_argument("--out", default=None, help="directory for safety.csv/json/png")
+    p.add_argument("--json", default=None, metavar="FILE",
+                   help="also write the rows as JSON to FILE ('-' prints only JSON)")
+    return p
+
+
+def _list(text: str, what: str, parse) -> list:
+    items = [t.strip() for t in text.split(",") if t.strip()]
+    if not items:
+        raise ValueError(f"--{what}: give at least one value")
+    out = [parse(t) for t in items]
+    if len(set(out)) != len(out):
+        raise ValueError(f"--{what}: values repeat")
+    return out
+
+
+def _size(text: str) -> int:
+    try:
+        return positive_int(text)
+    except Exception:
+        raise ValueError(f"--sizes: {text!r} is not a positive integer") from None
+
+
+def _box(text: str) -> str:
+    if text not in BOXES:
+        raise ValueError(f"--boxes: unknown box {text!r} (boxes: {', '.join(BOXES)})")
+    return text
+
+
+def study(scenario, sizes, trials: int, boxes, algorithms, *, seed: int = 0, chunk: int = 50,
+          progress: bool = True) -> list[dict]:
+    """One row per ``(box, algorithm, n)`` cell (:data:`COLUMNS`)."""
+    import numpy as np
+    from tqdm.auto import tqdm
+
+    from analysis.experiment.runner import layout_slots, simulate_chunk
+    from planner.executor.state import Status
+
+    rows = []
+    cells = [(b, a, n) for b in boxes for a in algorithms for n in sizes]
+    bar = tqdm(total=len(cells) * trials, unit="trial", disable=not progress)
+    for box, algorithm, n in cells:
+        sc = scenario if BOXES[box] is None else scenario.replace(
+            start_low=BOXES[box][0], start_high=BOXES[box][1])
+        slots = layout_slots(algorithm, sc, n, seed)[0] if algorithm.planned else None
+        acc = dict(collisions=0, violations=0, ground_contacts=0, start_conflicts=0,
+                   min_pair_m=np.inf, max_speed_mps=0.0, max_accel_mps2=0.0,
+                   min_altitude_m=np.inf, brakes=0, deployed=0, cpu_s=0.0)
+        safety = None
+        for lo in range(0, trials, chunk):
+            hi = min(trials, lo + chunk)
+            r = simulate_chunk(algorithm, sc, n, seed, lo, hi, slots=slots).result
+            safety = r.safety
+            acc["collisions"] += int(r.collisions.sum())
+            acc["violations"] += int(r.violations.sum())
+            acc["ground_contacts"] += int(r.ground_contacts.sum())
+            acc["start_conflicts"] += int(r.start_conflicts.sum())
+            acc["min_pair_m"] = min(acc["min_pair_m"], float(r.min_pair_distance.min()))
+            acc["max_speed_mps"] = max(acc["max_speed_mps"], float(r.max_speed_mps.max()))
+            acc["max_accel_mps2"] = max(acc["max_accel_mps2"], float(r.max_accel_mps2.max()))
+            acc["min_altitude_m"] = min(acc["min_altitude_m"], float(r.min_altitude_m.min()))
+            acc["brakes"] += int(r.filter_brakes.sum())
+            acc["deployed"] += int((r.status == Status.HOVERING).sum())
+            acc["cpu_s"] += float(r.cpu_s)
+            bar.update(hi - lo)
+        rows.append({"box": box, "algorithm": algorithm.value, "n": n, "trials": trials,
+                     "safety": bool(safety), "collisions": acc["collisions"],
+                     "violations": acc["violations"],
+                     "ground_contacts": acc["ground_contacts"],
+                     "start_conflicts": acc["start_conflicts"], "min_pair_m": acc["min_pair_m"],
+                     "max_speed_mps": acc["max_speed_mps"],
+                     "max_accel_mps2": acc["max_accel_mps2"],
+                     "min_altitude_m": acc["min_altitude_m"],
+                     "filter_brakes_per_trial": acc["brakes"] / trials,
+                     "deployed_mean": acc["deployed"] / trials, "cpu_s": acc["cpu_s"]})
+    bar.close()
+    return rows
+
+
+def format_rows(rows: list[dict]) -> str:
+    head = ("box", "algorithm", "N", "trials", "filter", "coll", "viol", "ground",
+            "min pair [m]", "max |v|", "max |a|", "min z [m]", "brakes/trial", "deployed")
+    lines = [" | ".join(head), " | ".join("---" for _ in head)]
+    for r in rows:
+        lines.append(" | ".join(str(x) for x in (
+            r["box"], r["algorithm"], r["n"], r["trials"], "on" if r["safety"] else "off",
+            r["collisions"], r["violations"], r["ground_contacts"], f"{r['min_pair_m']:.3f}",
+            f"{r['max_speed_mps']:.2f}", f"{r['max_accel_mps2']:.2f}",
+            f"{r['min_altitude_m']:.3g}", f"{r['filter_brakes_per_trial']:.1f}",
+            f"{r['deployed_mean']:.1f}")))
+    return "\n".join("| " + ln + " |" for ln in lines)
+
+
+def plot(rows: list[dict], scenario, path) -> None:
+    """Closest approach per cell against ``d_safe`` and ``d_collide``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    boxes = sorted({r["box"] for r in rows}, key=list(BOXES).index)
+    fig, axes = plt.subplots(1, len(boxes), figsize=(5.2 * len(boxes), 3.8), squeeze=False,
+                             sharey=True)
+    for ax, box in zip(axes[0], boxes):
+        for alg in dict.fromkeys(r["algorithm"] for r in rows):
+            cell = [r for r in rows if r["box"] == box and r["algorithm"] == alg]
+            if cell:
+                ax.plot([r["n"] for r in cell], [r["min_pair_m"] for r in cell], "o-",
+                        label=f"{alg} (collisions {sum(r['collisions'] for r in cell)})")
+        ax.axhline(scenario.safe_distance, color="k", ls="--", lw=1, label="d_safe")
+        ax.axhline(scenario.collide_distance, color="r", ls=":", lw=1, label="d_collide")
+        ax.set_title(f"start box: {box}")
+        ax.set_xlabel("swarm size N")
+        ax.set_ylim(0, None)
+        ax.legend(fontsize=8, loc="lower left")
+    axes[0][0].set_ylabel("closest approach over all trials [m]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_main(_parser(), _main, argv)
+
+
+def _main(args) -> int:
+    from baselines.registry import parse_algorithm
+
+    sizes = _list(args.sizes, "sizes", _size)
+    boxes = _list(args.boxes, "boxes", _box)
+    algorithms = _list(args.algorithms, "algorithms", parse_algorithm)
+    scenario = scenario_from(args)
+    out = output_path("--out", args.out, directory=True)
+    output_path("--json", args.json)
+    t0 = time.perf_counter()
+    rows = study(scenario, sizes, args.trials, boxes, algorithms, seed=args.seed,
+                 chunk=args.chunk, progress=args.json != "-")
+    doc = {"scenario": scenario.to_dict(), "seed": args.seed, "rows": rows,
+           "wall_s": time.perf_counter() - t0}
+    if out is not None:
+        import pandas as pd
+
+        from planner.io import write_json
+
+        out.mkdir(parents=True, exist_ok=True)
+        pd.DataFrame(rows, columns=COLUMNS).to_csv(out / "safety.csv", index=False)
+        write_json(out / "safety.json", doc)
+        plot(rows, scenario, out / "safety.png")
+    emit(args.json, doc, lambda: format_rows(rows))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
