@@ -128,6 +128,10 @@ def run(scenario: Scenario, n: int, rngs: list[np.random.Generator], *,
         pos = np.stack([scenario.sample_starts(n, g) for g in rngs])
     else:
         pos = checks.finite_array("starts", starts, (n, 3)).reshape(batch, n, 3).copy()
+        if np.any(pos[..., 2] < scenario.ground_clearance):
+            raise ValueError(f"starts: a UAV starts below ground_clearance "
+                             f"({scenario.ground_clearance} m; lowest z "
+                             f"{float(pos[..., 2].min()):.6g} m)")
     tiebreak = np.stack([g.standard_normal((n, 3)) for g in rngs])
     state = deployment.initial_state(pos, rules, slots=slots)
     law_state = bound.init_state(state.pos, state.target)
