@@ -1,4 +1,11 @@
-"""Lower bound on the deployment makespan (docs/model.md §8), from rest or a moving state.
+"""Lower bounds on the deployment makespan (docs/model.md §8): at rest on the slots (the one
+reported), or merely arriving there, from rest or a moving state.
+
+- :func:`rest_makespan` / :func:`rest_makespan_for` -- the **rest-to-rest** bound: the least
+  time after which every UAV can hover at rest on a distinct slot, the bottleneck assignment
+  of the per-pair closed forms :func:`planner.bounds.rest.rest_to_rest_steps`. This is what a
+  plan and an execution report (``makespan_min_s``), since a barrier is up only once every UAV
+  hovers on its slot;
 
 Choosing ``v* = w`` realises any next velocity ``w`` with ``|w - v_k| <= a_max dt`` and
 ``|w| <= v_max`` unchanged, and nothing else is reachable, so the velocity sequences of the
@@ -9,7 +16,9 @@ exact (not only a relaxation), and the position reachable at step ``K`` is a con
 - :func:`min_distance_socp` -- minimum distance to the slot at horizon ``K`` as an SOCP
   (cvxpy + Clarabel);
 - :func:`min_arrival_steps_socp` -- scanned over ``K`` from a cheap analytic screen;
-- :func:`makespan_min` -- bottleneck assignment of the per-pair minima.
+- :func:`makespan_min` -- bottleneck assignment of the per-pair minimum *arrival* steps
+  (within ``arrive_tol`` at any speed; weaker, but it also starts from moving states, for
+  re-planning).
 """
 
 from __future__ import annotations
@@ -23,7 +32,7 @@ import numpy as np
 
 from planner.assign import bottleneck_assignment
 from planner.bounds.rest import (TIE_TOLERANCE_M, _check_dynamics, _check_speed,
-                                 _steps_from_rest, _vec3)
+                                 _steps_from_rest, _vec3, rest_to_rest_steps)
 from planner.model import checks
 
 __all__ = [
@@ -34,6 +43,8 @@ __all__ = [
     "MakespanBound",
     "makespan_min",
     "makespan_min_for",
+    "rest_makespan",
+    "rest_makespan_for",
 ]
 
 #: Clarabel settings for the reachability SOCP, passed per call (Clarabel's defaults, made
@@ -330,9 +341,12 @@ class MakespanBound:
     times_s : (n,) ndarray of float
         Each UAV's minimum arrival time under ``assignment`` [s]; ``max == time_s``.
     pair_steps : (n, m) ndarray of int
-        Minimum arrival steps per UAV/slot pair. Exact (closed form) for UAVs at rest; for
+        Minimum steps per UAV/slot pair. Exact (closed form) for UAVs at rest; for
         moving UAVs each entry is a valid lower bound (analytic screen) and those used by
         ``assignment`` are exact (SOCP).
+    kind : str
+        ``"rest"`` (at rest on the slots, :func:`rest_makespan`) or ``"arrival"`` (within
+        ``arrive_tol`` at any speed, :func:`makespan_min`).
     """
 
     time_s: float
@@ -340,6 +354,7 @@ class MakespanBound:
     assignment: np.ndarray
     times_s: np.ndarray
     pair_steps: np.ndarray
+    kind: str = "arrival"
 
     def __post_init__(self) -> None:
         for name in ("assignment", "times_s", "pair_steps"):
@@ -347,7 +362,7 @@ class MakespanBound:
 
     def to_dict(self) -> dict:
         """JSON-ready (the pair matrix omitted: it is ``n x m``)."""
-        return {"time_s": self.time_s, "steps": self.steps,
+        return {"time_s": self.time_s, "steps": self.steps, "kind": self.kind,
                 "assignment": self.assignment.tolist(), "times_s": self.times_s.tolist()}
 
 
@@ -430,3 +445,58 @@ def makespan_min_for(scenario, starts, slots, velocities=None) -> MakespanBound:
     return makespan_min(starts, slots, dt=scenario.dt, v_max=scenario.v_max,
                         a_max=scenario.a_max, arrive_tol=scenario.arrive_tolerance,
                         velocities=velocities)
+
+
+# ------------------------------------------------------------------ rest-to-rest makespan
+def _points(name: str, value, rows: int | None = None) -> np.ndarray:
+    arr = checks.finite_array(name, value, (3,))
+    if arr.ndim != 2 or arr.shape[0] == 0:
+        raise ValueError(f"{name} must be a non-empty (n, 3) array, got shape {arr.shape}")
+    if rows is not None and arr.shape[0] < rows:
+        raise ValueError(f"{name} must be an (m, 3) array with m >= n = {rows}, got shape "
+                         f"{arr.shape}")
+    return arr
+
+
+def rest_makespan(starts, slots, *, dt: float, v_max: float, a_max: float,
+                  arrive_tol: float) -> MakespanBound:
+    """Lower bound on the time until ``n`` UAVs, at rest at ``starts``, all hover at rest on
+    distinct slots of ``m >= n`` (the full barrier).
+
+    Proof. A UAV hovers at the end of step ``k`` only within ``arrive_tol`` of its slot and
+    no faster than ``arrive_speed_tolerance <= a_max dt`` (docs/model.md §4), so it has flown
+    a rest-to-rest run of ``k`` steps to within ``arrive_tol``:
+    ``k >= rest_to_rest_steps(|s_i - g|)`` (:func:`planner.bounds.rest.rest_to_rest_steps`;
+    other UAVs, the guards and the safety filter only remove velocities, so they can only
+    delay it). Any run that fills the barrier realises some assignment ``a``, so its time is
+    ``>= max_i T[i, a(i)] >= min_a max_i T[i, a(i)]``: the bottleneck value of the matrix of
+    per-pair minima (:func:`planner.assign.bottleneck_assignment`, least total among its
+    optima).
+
+    Parameters
+    ----------
+    starts : (n, 3) array_like of float, m
+    slots : (m, 3) array_like of float, m, ``m >= n``
+    dt, v_max, a_max, arrive_tol : float, > 0 -- s, m/s, m/s^2, m
+
+    Returns
+    -------
+    MakespanBound with ``kind = "rest"``
+    """
+    _check_dynamics(dt, v_max, a_max, arrive_tol)
+    p = _points("starts", starts)
+    q = _points("slots", slots, rows=p.shape[0])
+    dist = np.linalg.norm(p[:, None, :] - q[None, :, :], axis=2)
+    steps = np.asarray(rest_to_rest_steps(dist, dt=dt, v_max=v_max, a_max=a_max,
+                                          arrive_tol=arrive_tol), dtype=np.int64)
+    assignment, value = bottleneck_assignment(steps)
+    per_uav = steps[np.arange(p.shape[0]), assignment]
+    return MakespanBound(time_s=float(value) * dt, steps=int(value), assignment=assignment,
+                         times_s=per_uav.astype(float) * dt, pair_steps=steps, kind="rest")
+
+
+def rest_makespan_for(scenario, starts, slots) -> MakespanBound:
+    """:func:`rest_makespan` with the limits of a :class:`planner.model.scenario.Scenario`
+    (``dt``, ``v_max``, ``a_max``, ``arrive_tolerance``)."""
+    return rest_makespan(starts, slots, dt=scenario.dt, v_max=scenario.v_max,
+                         a_max=scenario.a_max, arrive_tol=scenario.arrive_tolerance)
