@@ -6,7 +6,11 @@ extra slots stay empty):
 - **min sum of squares** -- ``scipy.optimize.linear_sum_assignment`` on squared distances.
   With straight-line paths this is the CAPT assignment (Turpin, Michael & Kumar, "CAPT:
   Concurrent assignment and planning of trajectories for multiple robots", IJRR 2014), whose
-  paths keep a separation condition when starts and goals are well spaced.
+  paths keep a separation condition when starts and goals are well spaced: optimality
+  against swapping two goals gives ``(s_i - s_j) . (g_i - g_j) >= 0``, so on synchronised
+  lines ``p_i = s_i + beta (g_i - s_i)`` a pair stays at least ``A B / sqrt(A^2 + B^2) >=
+  min(A, B) / sqrt 2`` apart (``A``, ``B`` its start and goal distances;
+  :mod:`planner.executor.reference` flies such lines).
 - **bottleneck** -- minimise the largest cost (e.g. the deployment makespan): binary search
   over the sorted distinct cost values for the smallest threshold ``c`` whose bipartite graph
   ``{(i, j) : cost[i, j] <= c}`` has a matching saturating every row

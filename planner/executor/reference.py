@@ -99,10 +99,10 @@ class Reference:
         return self.goals - self.starts
 
     def scaling(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """``(beta(t), beta'(t))``, each ``(batch,)``: progress (linear between steps) and
-        its rate [1/s], the rate of the step that ends at or after ``t`` (the velocity the
-        executor holds at ``t = k dt`` is the one of step ``k``); 0 before the first step's
-        start is impossible (``t >= 0``) and 0 after the last step."""
+        """``(beta(t), beta'(t))``, each ``(batch,)``: the progress (linear between steps)
+        and its rate [1/s], that of the step ending at or after ``t`` — at ``t = k dt`` the
+        executor's velocity is the one it flew during step ``k`` — and 0 at ``t = 0`` and
+        after the last step."""
         t = float(t)
         if not np.isfinite(t) or t < 0:
             raise ValueError(f"t must be a finite time >= 0 s, got {t!r}")
