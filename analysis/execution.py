@@ -1,5 +1,6 @@
-"""Execution of plans against the paper's online heuristic, with the makespan bound
-(docs/model.md §8): what ``planner.solve --simulate`` and :mod:`analysis.compare` report."""
+"""Execution of plans against the paper's online heuristic, with the rest-to-rest makespan
+bound (docs/model.md §8): what ``planner.solve --simulate`` and :mod:`analysis.compare`
+report. A plan is flown by :func:`planner.plan.fly_plan` (tracking its CAPT reference)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from analysis.metrics import run_metrics, trial_stats
-from planner.bounds.makespan import makespan_min_for
+from planner.bounds.makespan import rest_makespan_for
 from planner.executor.engine import run
 from planner.model.rng import trial_rngs
 from planner.layouts.base import Layout
@@ -29,12 +30,13 @@ class PlanExecution:
     makespan_bound_s: np.ndarray
     collisions: np.ndarray
     violations: np.ndarray
+    filter_brakes: np.ndarray  # UAV-steps the safety filter made brake, per trial
 
     def to_dict(self) -> dict:
         """Per metric ``{"mean", "std", "defined", "values"}``, JSON-ready."""
         return {name: trial_stats(getattr(self, name))
                 for name in ("coverage_pct", "deployed", "last_hover_s", "makespan_bound_s",
-                             "collisions", "violations")}
+                             "collisions", "violations", "filter_brakes")}
 
 
 def execute_plan(scenario: Scenario, layout: Layout | None, n: int, *, trials: int,
@@ -42,8 +44,9 @@ def execute_plan(scenario: Scenario, layout: Layout | None, n: int, *, trials: i
     """Fly ``layout`` (planned mode) or, for ``None``, the paper's online hybrid, over
     ``trials`` trials whose start positions depend on ``seed`` only (the same for every
     layout). The makespan bound of a trial is the bottleneck assignment of per-UAV minimum
-    arrival times from its starts to the layout's slots (for the heuristic: to the slots it
-    ended up using, which is valid only for those slots and is reported for reference)."""
+    rest-to-rest times from its starts to the layout's slots: no executor has them all
+    hovering at rest on the slots sooner. For the heuristic it is taken to the slots it
+    ended up using, which is valid only for those slots and is reported for reference."""
     if layout is None:
         res = run(scenario, n, trial_rngs(seed, n, trials))
         label = "online hybrid"
@@ -57,8 +60,8 @@ def execute_plan(scenario: Scenario, layout: Layout | None, n: int, *, trials: i
         used = res.slot[k]
         ok = np.all(np.isfinite(used), axis=1)
         if layout is not None:
-            bound[k] = makespan_min_for(scenario, starts[k], layout.slots_world).time_s
+            bound[k] = rest_makespan_for(scenario, starts[k], layout.slots_world).time_s
         elif ok.sum() == n:
-            bound[k] = makespan_min_for(scenario, starts[k], used).time_s
+            bound[k] = rest_makespan_for(scenario, starts[k], used).time_s
     return PlanExecution(label, m.coverage_pct, m.deployed, m.last_hover_s, bound,
-                         m.collisions, m.violations)
+                         m.collisions, m.violations, res.filter_brakes.astype(float))

@@ -72,12 +72,17 @@ def parse_algorithm(name) -> Algorithm:
 
 def make_law(algorithm):
     """The motion law of ``algorithm`` (a name or :class:`Algorithm`) with its default
-    parameters; a planned algorithm flies the hybrid law."""
+    parameters; a planned algorithm tracks its CAPT reference
+    (:class:`planner.executor.tracking.TrackingLaw`)."""
     from baselines.pure_apf import PureAPF
     from baselines.pure_pso import IPSO, PurePSO
     from planner.executor.laws import HybridLaw
 
     algorithm = parse_algorithm(algorithm)
+    if algorithm.planned:  # PLANNED_COMPACT, PLANNED_HEX: track the CAPT reference
+        from planner.executor.tracking import TrackingLaw
+
+        return TrackingLaw()
     if algorithm is Algorithm.HYBRID_UNFILTERED:
         return HybridLaw(safety_filter=False)
     factory = {Algorithm.PURE_APF: PureAPF, Algorithm.PURE_PSO: PurePSO,

@@ -3,9 +3,11 @@ flown by the executor (docs/model.md §8).
 
 A :class:`Plan` holds everything a flight needs and everything it will be judged against:
 the scenario, the layout, the start positions of trial 0 of its seed with their
-sum-of-squares assignment to the slots, the geometric bounds and the makespan bound of that
-assignment problem. ``python -m planner.solve --save-plan plan.json`` writes one and
-``python -m planner.simulate --plan plan.json`` flies it.
+sum-of-squares assignment to the slots, the geometric bounds and the rest-to-rest makespan
+bound of that assignment problem (:func:`planner.bounds.makespan.rest_makespan_for`: no
+executor has every UAV hovering at rest on a slot sooner). A planned flight tracks the CAPT
+reference of its assignment (:func:`fly_plan`). ``python -m planner.solve --save-plan
+plan.json`` writes one and ``python -m planner.simulate --plan plan.json`` flies it.
 """
 
 from __future__ import annotations
@@ -23,8 +25,8 @@ from planner.model.geometry import min_pair_distance
 from planner.model.rng import trial_rngs
 from planner.model.scenario import Scenario
 
-__all__ = ["Plan", "make_plan", "fly_plan", "sample_starts", "PLAN_FORMAT", "LayoutStudy",
-           "study_layouts"]
+__all__ = ["Plan", "make_plan", "fly_plan", "assign_slots", "sample_starts", "PLAN_FORMAT",
+           "LayoutStudy", "study_layouts"]
 
 #: Identifies a plan file (and its version) in its ``format`` key.
 PLAN_FORMAT = "swarmbarrier-plan/1"
@@ -49,7 +51,8 @@ class Plan:
     starts : (n, 3) float, m — start positions of trial 0
     assignment : (n,) int — UAV ``i`` of ``starts`` flies to slot ``assignment[i]``
     bounds : LayoutBounds
-    makespan_bound_s : float, s — no executor puts trial 0's UAVs on these slots sooner
+    makespan_bound_s : float, s — no executor has trial 0's UAVs hovering at rest on these
+        slots sooner (rest-to-rest bound)
     """
 
     scenario: Scenario
@@ -117,15 +120,37 @@ class Plan:
 
 def make_plan(scenario: Scenario, layout: Layout, *, sigma: float, seed: int) -> Plan:
     """The plan of ``layout``: trial 0's starts of ``seed``, their assignment and bounds."""
-    from planner.bounds.makespan import makespan_min_for
+    from planner.bounds.makespan import rest_makespan_for
 
     seed = checks.seed("seed", seed)
     sigma = checks.positive("sigma", sigma)
     starts = sample_starts(scenario, layout.n, seed, 1)[0]
     assignment = min_sum_squares_assignment(starts, layout.slots_world)
-    makespan = makespan_min_for(scenario, starts, layout.slots_world).time_s
+    makespan = rest_makespan_for(scenario, starts, layout.slots_world).time_s
     return Plan(scenario, layout, sigma, seed, starts, assignment,
                 layout_bounds(scenario, layout.n, sigma), makespan)
+
+
+def assign_slots(starts: np.ndarray, slots_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each trial's goals by minimum sum of squared distances (CAPT).
+
+    Parameters
+    ----------
+    starts : (trials, n, 3) float, m
+    slots_world : (m, 3) float, m, ``m >= n``
+
+    Returns
+    -------
+    goals : (trials, n, 3) float, m — UAV ``i``'s slot in trial ``b`` is ``goals[b, i]``
+    assign_s : (trials,) float, s — wall time of each trial's assignment
+    """
+    goals = np.empty(starts.shape)
+    assign_s = np.empty(len(starts))
+    for b, p in enumerate(starts):  # one assignment problem per trial
+        t0 = time.perf_counter()
+        goals[b] = slots_world[min_sum_squares_assignment(p, slots_world)]
+        assign_s[b] = time.perf_counter() - t0
+    return goals, assign_s
 
 
 def fly_plan(scenario: Scenario, slots_world: np.ndarray, rngs: list[np.random.Generator], *,
@@ -135,12 +160,17 @@ def fly_plan(scenario: Scenario, slots_world: np.ndarray, rngs: list[np.random.G
     Each trial draws its start positions from its own generator (as
     :func:`planner.executor.engine.run` would), its UAVs are assigned to the slots by minimum
     sum of squared distances (CAPT), and the executor flies them in planned mode with the
-    same generators.
+    same generators, handing the law the straight-line CAPT reference of the assignment
+    (:func:`planner.executor.reference.straight_line_reference`, one synchronised time
+    scaling per trial). The default law tracks it
+    (:class:`planner.executor.tracking.TrackingLaw`, behind the safety filter); a law that
+    does not read the reference (e.g. the hybrid) ignores it.
 
     Parameters
     ----------
     slots_world : (n, 3) float, m
     rngs : list of numpy.random.Generator — one per trial
+    law : motion law, default ``TrackingLaw()``
 
     Returns
     -------
@@ -148,18 +178,16 @@ def fly_plan(scenario: Scenario, slots_world: np.ndarray, rngs: list[np.random.G
     assign_s : (trials,) float, s — wall time of each trial's assignment
     """
     from planner.executor.engine import run
+    from planner.executor.reference import straight_line_reference
+    from planner.executor.tracking import TrackingLaw
 
     slots_world = checks.finite_array("slots_world", slots_world, (3,))
     n = len(slots_world)
     starts = np.stack([scenario.sample_starts(n, g) for g in rngs])
-    assigned = np.empty_like(starts)
-    assign_s = np.empty(len(rngs))
-    for b, p in enumerate(starts):  # one assignment problem per trial
-        t0 = time.perf_counter()
-        assigned[b] = slots_world[min_sum_squares_assignment(p, slots_world)]
-        assign_s[b] = time.perf_counter() - t0
-    result = run(scenario, n, rngs, law=law, starts=starts, slots=assigned, record=record,
-                 horizon_s=horizon_s)
+    goals, assign_s = assign_slots(starts, slots_world)
+    reference = straight_line_reference(scenario, starts, goals)
+    result = run(scenario, n, rngs, law=TrackingLaw() if law is None else law, starts=starts,
+                 slots=goals, record=record, horizon_s=horizon_s, reference=reference)
     return result, assign_s
 
 
@@ -177,7 +205,8 @@ class LayoutStudy:
     failures : dict — method name -> ``(status, message)`` for methods that gave no layout
         (the polar grid too small, or IPOPT found no feasible point)
     bounds : LayoutBounds
-    makespan_min_s : dict — method name -> makespan bound [s] from trial 0's starts of ``seed``
+    makespan_min_s : dict — method name -> rest-to-rest makespan bound [s] from trial 0's
+        starts of ``seed``
     methods : tuple of str — the methods asked for, in order
     """
 
@@ -226,7 +255,7 @@ def study_layouts(scenario: Scenario, n: int, methods, *, sigma: float, seed: in
     were asked for too; asked alone, its error is raised (``LayoutInfeasible`` or
     ``planner.layouts.nlp.NlpFailure``).
     """
-    from planner.bounds.makespan import makespan_min_for
+    from planner.bounds.makespan import rest_makespan_for
     from planner.layouts.base import LayoutInfeasible, Method
     from planner.layouts.build import build_layout
 
@@ -251,7 +280,7 @@ def study_layouts(scenario: Scenario, n: int, methods, *, sigma: float, seed: in
             failures[m.value] = ((exc.status, f"solver failed: {exc}")
                                  if hasattr(exc, "status") else ("infeasible", str(exc)))
     starts = sample_starts(scenario, n, seed, 1)[0]
-    makespan = {name: makespan_min_for(scenario, starts, lay.slots_world).time_s
+    makespan = {name: rest_makespan_for(scenario, starts, lay.slots_world).time_s
                 for name, lay in layouts.items()}
     return LayoutStudy(scenario, n, sigma, seed, layouts, failures, bounds, makespan,
                        tuple(m.value for m in methods))

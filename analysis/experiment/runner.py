@@ -4,7 +4,10 @@ swarm size, many independent trials, one tidy row per trial.
 Algorithms come from the one registry, :class:`baselines.registry.Algorithm`: the paper's four
 motion laws in its two-phase deployment, plus two *planned* executions in which every UAV is
 given a slot of a layout up front (``hex`` lattice or ``compact`` NLP packing), assigned by
-minimum sum of squared distances and flown with the hybrid law.
+minimum sum of squared distances and flown by tracking the straight-line CAPT reference of
+that assignment (:class:`planner.executor.tracking.TrackingLaw` behind the safety filter, via
+:func:`planner.plan.fly_plan`). Planned chunks are deterministic for a seed too: the law draws
+no random numbers and the reference depends only on the starts and the layout.
 
 Randomness follows the one seeding scheme (:func:`planner.model.rng.trial_rngs`): trial ``k``
 of swarm size ``n`` depends on ``(seed, n, k)`` only, whatever the algorithm, the chunking or
