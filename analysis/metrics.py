@@ -10,6 +10,27 @@ Evaluated on the state at the end of the run (``t_arrive`` unless a horizon was 
 - deployed count, time to full deployment (NaN when not every UAV deployed), time of the
   last hover, minimum pair distance over the run and among the deployed, mean distance of
   the deployed to ``T1``, enclosing radius ``R_s + max |s_i|`` of the deployed.
+
+Barrier before the threat arrives (from the hover steps, so independent of the horizon):
+
+- ``time_to_full_barrier_s`` — when the last UAV of the trial started hovering,
+  ``max_i hover_step_i * dt``, defined only if all ``n`` hover (NaN otherwise);
+- ``deployed_at_arrival`` — UAVs deployed (hovering on the plane) by the threat's arrival
+  ``t_arrive``, i.e. with ``hover_step * dt <= t_arrive``;
+- ``coverage_at_arrival_pct`` — the union area of the ``R_s`` disks of those UAVs as a
+  percentage of the Voronoi reference ``N 2 sqrt(3) R_s^2``
+  (:func:`planner.model.geometry.coverage_pct`): not a fraction of a fixed region of the
+  plane, and at most ``pi / (2 sqrt 3) = 90.69 %`` for disjoint disks;
+- ``max_threat_speed_mps`` — ``(track_length - intercept_distance) / time_to_full_barrier_s``:
+  the fastest threat (same track) for which the barrier is complete when it reaches the
+  plane; NaN when the barrier was not complete within the run's horizon.
+
+Kinematic audit (from :class:`RunResult`, :mod:`planner.executor.audit`): largest speed and
+step acceleration of any UAV, lowest altitude, ground contacts, safety-filter overrides,
+start pairs closer than ``start_separation``, and whether the run flew behind the filter.
+
+:func:`deployed_curve` gives the deployed count and union area over time (the achieved side of
+:mod:`planner.bounds.coverage_time`).
 """
 
 from __future__ import annotations
@@ -18,10 +39,11 @@ from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
-from planner.model.geometry import union_area, voronoi_reference
+from planner.model.geometry import coverage_pct, union_area, voronoi_reference
 from planner.executor.engine import RunResult, Status
 
-__all__ = ["RunMetrics", "run_metrics", "trial_stats", "METRIC_UNITS"]
+__all__ = ["RunMetrics", "run_metrics", "trial_stats", "METRIC_UNITS", "DeployedCurve",
+           "deployed_curve", "deployed_mask"]
 
 #: Unit of each metric, for tables and JSON.
 METRIC_UNITS = {
@@ -40,6 +62,17 @@ METRIC_UNITS = {
     "min_deployed_distance_m": "m",
     "mean_distance_t1_m": "m",
     "enclosing_radius_m": "m",
+    "time_to_full_barrier_s": "s",
+    "deployed_at_arrival": "UAVs",
+    "coverage_at_arrival_pct": "%",
+    "max_threat_speed_mps": "m/s",
+    "max_speed_mps": "m/s",
+    "max_accel_mps2": "m/s^2",
+    "min_altitude_m": "m",
+    "ground_contacts": "onsets",
+    "filter_brakes": "UAV-steps",
+    "start_conflicts": "pairs",
+    "safety_filter": "0/1",
     "wall_s": "s",
     "cpu_s": "s",
 }
@@ -64,6 +97,17 @@ class RunMetrics:
     min_deployed_distance_m: np.ndarray
     mean_distance_t1_m: np.ndarray
     enclosing_radius_m: np.ndarray
+    time_to_full_barrier_s: np.ndarray
+    deployed_at_arrival: np.ndarray
+    coverage_at_arrival_pct: np.ndarray
+    max_threat_speed_mps: np.ndarray
+    max_speed_mps: np.ndarray
+    max_accel_mps2: np.ndarray
+    min_altitude_m: np.ndarray
+    ground_contacts: np.ndarray
+    filter_brakes: np.ndarray
+    start_conflicts: np.ndarray
+    safety_filter: np.ndarray
     wall_s: np.ndarray
     cpu_s: np.ndarray
 
@@ -97,6 +141,48 @@ def _masked_min_pair(points: np.ndarray, mask: np.ndarray) -> np.ndarray:
     d = np.where(both, d, np.inf)
     out = d.min(axis=(1, 2))
     return np.where(np.isfinite(out), out, np.nan)
+
+
+def deployed_mask(result: RunResult) -> np.ndarray:
+    """``(batch, n)`` bool: UAVs deployed at the end of the run, hovering within
+    ``delta_plane`` of the plane (a hovering UAV no longer moves, so its final position is
+    where it has been since ``hover_step``)."""
+    sc = result.scenario
+    on_plane = np.abs(sc.plane_offset(result.final_pos)) < sc.plane_tolerance
+    return on_plane & (result.status == Status.HOVERING) & (result.hover_step >= 0)
+
+
+# [s] a hover step within this of t_arrive counts as before it (t_arrive / dt is rarely whole)
+_TIME_SLACK_S = 1e-9
+
+
+def _barrier_metrics(result: RunResult, deployed: np.ndarray, plane: np.ndarray) -> dict:
+    sc = result.scenario
+    n = result.n
+    hovered = result.hover_step >= 0
+    hover_t = result.hover_step * sc.dt
+    all_hover = hovered.all(axis=1)
+    full = np.where(all_hover, np.max(np.where(hovered, hover_t, -np.inf), axis=1), np.nan)
+    early = deployed & (hover_t <= sc.t_arrive + _TIME_SLACK_S)
+    area = np.asarray(union_area(np.where(early[..., None], plane, np.nan), sc.safety_radius),
+                      float).reshape(result.batch)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        speed = np.where(full > 0, (sc.track_length - sc.intercept_distance) / full, np.nan)
+    return dict(time_to_full_barrier_s=full, deployed_at_arrival=early.sum(axis=1).astype(float),
+                coverage_at_arrival_pct=np.asarray(coverage_pct(area, n, sc.safety_radius),
+                                                   float),
+                max_threat_speed_mps=speed)
+
+
+def _audit_metrics(result: RunResult) -> dict:
+    batch = result.batch
+    return dict(max_speed_mps=np.asarray(result.max_speed_mps, float),
+                max_accel_mps2=np.asarray(result.max_accel_mps2, float),
+                min_altitude_m=np.asarray(result.min_altitude_m, float),
+                ground_contacts=np.asarray(result.ground_contacts, float),
+                filter_brakes=np.asarray(result.filter_brakes, float),
+                start_conflicts=np.asarray(result.start_conflicts, float),
+                safety_filter=np.full(batch, float(bool(result.safety))))
 
 
 def run_metrics(result: RunResult) -> RunMetrics:
@@ -138,6 +224,54 @@ def run_metrics(result: RunResult) -> RunMetrics:
         min_deployed_distance_m=_masked_min_pair(plane, deployed),
         mean_distance_t1_m=mean_d,
         enclosing_radius_m=encl,
+        **_barrier_metrics(result, deployed & (result.hover_step >= 0), plane),
+        **_audit_metrics(result),
         wall_s=np.full(batch, result.wall_s / batch),
         cpu_s=np.full(batch, result.cpu_s / batch),
     )
+
+
+@dataclass(frozen=True)
+class DeployedCurve:
+    """Deployed UAVs and their coverage over time, per trial.
+
+    Attributes
+    ----------
+    times_s : (T,) float, s
+    deployed : (batch, T) int — UAVs deployed by each time (``hover_step * dt <= t``, among
+        those deployed at the end of the run, :func:`deployed_mask`)
+    area_m2 : (batch, T) float, m^2 — union area of their ``R_s`` disks on the plane
+    coverage_pct : (batch, T) float, % — ``area_m2`` over the Voronoi reference
+    """
+
+    times_s: np.ndarray
+    deployed: np.ndarray
+    area_m2: np.ndarray
+    coverage_pct: np.ndarray
+
+
+def deployed_curve(result: RunResult, times_s) -> DeployedCurve:
+    """The deployed count and coverage of every trial of ``result`` at ``times_s`` [s]
+    (1-D, finite). A UAV counts from its hover step on; the union area is computed once per
+    hover event (it only changes there)."""
+    sc = result.scenario
+    t = np.asarray(times_s, dtype=float)
+    if t.ndim != 1 or not np.all(np.isfinite(t)):
+        raise ValueError(f"times_s must be a 1-D array of finite times, got shape {t.shape}")
+    dep = deployed_mask(result)
+    hover_t = np.where(dep, result.hover_step * sc.dt, np.inf)
+    plane = sc.to_plane(result.final_pos)
+    batch, n = result.batch, result.n
+    count = np.sum(hover_t[:, None, :] <= t[None, :, None] + _TIME_SLACK_S, axis=-1)
+    area = np.zeros((batch, len(t)))
+    for b in range(batch):
+        events = np.unique(hover_t[b][np.isfinite(hover_t[b])])
+        if not len(events):
+            continue
+        masks = hover_t[b][None, :] <= events[:, None] + _TIME_SLACK_S  # (E, n)
+        pts = np.where(masks[..., None], plane[b][None], np.nan)
+        ev_area = np.atleast_1d(union_area(pts, sc.safety_radius))
+        j = np.searchsorted(events, t + _TIME_SLACK_S, side="right")
+        area[b] = np.concatenate([[0.0], ev_area])[j]
+    return DeployedCurve(times_s=t, deployed=count, area_m2=area,
+                         coverage_pct=np.asarray(coverage_pct(area, n, sc.safety_radius)))
