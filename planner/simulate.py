@@ -1,8 +1,9 @@
 """``python -m planner.simulate`` (or ``swarmbarrier-simulate``) — fly one algorithm, or a saved
 plan, over many trials of one scenario.
 
-Prints mean ± std of every metric and the wall time per trial; optionally writes JSON and a
-figure (3D trajectories of trial 0 and its final formation with coverage disks). Trial ``k``
+Prints mean ± std of every metric and the wall time per trial; optionally writes JSON, a
+figure (3D trajectories of trial 0 and its final formation with coverage disks) and, with
+``--save-trajectory FILE.npz``, every position of every trial (:func:`save_trajectory`). Trial ``k``
 of ``--seed s`` starts from the same positions as trial ``k`` of every other entry point
 (:func:`planner.model.rng.trial_rngs`).
 """
@@ -15,9 +16,41 @@ import time
 from planner.cli import (Parser, add_scenario_option, emit, nonnegative_int, output_path,
                          positive_float, positive_int, run_main, scenario_from)
 
-__all__ = ["main", "simulate", "format_table"]
+__all__ = ["main", "simulate", "format_table", "save_trajectory", "TRAJECTORY_KEYS"]
 
-_ALGORITHMS = ("pure-apf", "pure-pso", "ipso", "hybrid", "planned-compact", "planned-hex")
+_ALGORITHMS = ("pure-apf", "pure-pso", "ipso", "hybrid", "hybrid-unfiltered", "planned-compact",
+               "planned-hex")
+
+#: Arrays of a ``--save-trajectory`` file (``numpy.load``): ``positions`` (steps + 1, batch,
+#: n, 3) m, ``dt`` s, ``slot`` (batch, n, 3) m (NaN: none assigned), ``hover_step`` and
+#: ``status`` (batch, n), and the limits the flight was flown under.
+TRAJECTORY_KEYS = ("positions", "dt", "slot", "hover_step", "status", "v_max", "a_max",
+                   "ground_clearance", "arrive_tolerance", "safety_filter")
+
+
+def save_trajectory(result, path):
+    """Write the recorded trajectory of ``result`` (run with ``record=True``) to ``path``
+    (``.npz``, atomically): the arrays of :data:`TRAJECTORY_KEYS`. ``positions[k]`` is the
+    state after ``k`` steps, so ``np.diff(positions, axis=0) / dt`` are the step velocities."""
+    import numpy as np
+
+    from planner.io import atomic_write
+
+    if result.trajectory is None:
+        raise ValueError("save_trajectory needs a run with record=True (no trajectory kept)")
+    sc = result.scenario
+    arrays = dict(positions=result.trajectory, dt=np.float64(sc.dt), slot=result.slot,
+                  hover_step=result.hover_step, status=result.status,
+                  v_max=np.float64(sc.v_max), a_max=np.float64(sc.a_max),
+                  ground_clearance=np.float64(sc.ground_clearance),
+                  arrive_tolerance=np.float64(sc.arrive_tolerance),
+                  safety_filter=np.bool_(result.safety))
+
+    def write(tmp):
+        with open(tmp, "wb") as fh:  # a file object: savez must not append its own ".npz"
+            np.savez_compressed(fh, **arrays)
+
+    return atomic_write(path, write, suffix=".npz")
 
 
 def simulate(scenario, algorithm: str, n: int, trials: int, seed: int, *,
@@ -86,6 +119,9 @@ def _parser() -> Parser:
                    help="simulated time [s] (default: until the threat reaches the plane)")
     p.add_argument("--json", metavar="PATH", help="write the results as JSON ('-' = stdout)")
     p.add_argument("--plot", metavar="PATH.png", help="write a PNG of trial 0")
+    p.add_argument("--save-trajectory", metavar="FILE.npz", default=None,
+                   help="write every trial's positions (steps+1, trials, n, 3) [m], dt [s], "
+                        "slots and hover steps as a NumPy .npz file")
     return p
 
 
@@ -112,10 +148,14 @@ def _inputs(args):
 def _main(args) -> int:
     output_path("--json", args.json)
     output_path("--plot", args.plot)
+    output_path("--save-trajectory", args.save_trajectory)
+    if args.save_trajectory == "-":
+        raise ValueError("--save-trajectory needs a file path, not '-'")
     scenario, n, seed, slots, algorithm = _inputs(args)
     t0 = time.perf_counter()
     result, metrics = simulate(scenario, algorithm, n, args.trials, seed,
-                               horizon_s=args.horizon, record=bool(args.plot), slots=slots)
+                               horizon_s=args.horizon,
+                               record=bool(args.plot or args.save_trajectory), slots=slots)
     wall = time.perf_counter() - t0
     doc = {"algorithm": "planned (from plan)" if slots is not None else algorithm, "n": n, "trials": args.trials, "seed": seed,
            "plan": args.plan, "scenario": scenario.to_dict(), "metrics": metrics.to_dict(),
@@ -126,6 +166,9 @@ def _main(args) -> int:
 
         plot_run(result, args.plot, title=f"{algorithm} N={n}")
         print(f"figure: {args.plot}", file=sys.stderr)
+    if args.save_trajectory:
+        save_trajectory(result, args.save_trajectory)
+        print(f"trajectory: {args.save_trajectory}", file=sys.stderr)
     return 0
 
 

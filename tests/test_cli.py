@@ -188,3 +188,27 @@ def test_output_paths_checked_before_work(module, argv, capsys):
     assert CLIS[module].main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error:")
+
+
+@pytest.mark.parametrize("argv", [["--save-trajectory", "/nonexistent/dir/t.npz"],
+                                  ["--save-trajectory", "."], ["--save-trajectory", ""]])
+def test_save_trajectory_path_checked_before_work(argv, capsys):
+    assert simulate.main(["--trials", "1", *argv]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error:") and "--save-trajectory" in err[0]
+
+
+def test_saved_trajectory_reloads_with_the_run(tmp_path, capsys):
+    path = tmp_path / "t.npz"
+    assert simulate.main(["--n", "4", "--trials", "2", "--save-trajectory", str(path),
+                          "--json", str(tmp_path / "r.json")]) == 0
+    capsys.readouterr()
+    from analysis.experiment.runner import simulate_chunk
+
+    result = simulate_chunk("hybrid", Scenario(), 4, 0, 0, 2, record=True).result
+    with np.load(path) as z:
+        np.testing.assert_array_equal(z["positions"], result.trajectory)
+        assert float(z["dt"]) == Scenario().dt
+        np.testing.assert_array_equal(z["hover_step"], result.hover_step)
+    doc = json.loads((tmp_path / "r.json").read_text())
+    assert doc["metrics"]["max_threat_speed_mps"]["defined"] <= 2
