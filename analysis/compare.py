@@ -11,6 +11,9 @@ Computation returns pandas DataFrames; :mod:`analysis.figures.comparison` draws 
   makespan lower bound.
 - :func:`capture_table` — capture probability of the layouts as ``sigma`` varies, against
   ``1 - exp(-N R_s^2 / (2 sigma^2))``.
+- :func:`coverage_time_table` — coverage over time of each executor against the
+  coverage-over-time bound (:mod:`planner.bounds.coverage_time`) for the same starts and
+  slots; drawn by ``python -m analysis.figures.coverage_time``.
 
 CLI: ``python -m analysis.compare --sizes 5:50:5 --out DIR`` writes the tables (CSV) and
 figures (PNG).
@@ -36,7 +39,13 @@ from planner.model.scenario import Scenario
 if TYPE_CHECKING:
     import pandas as pd
 
-__all__ = ["layout_table", "execution_table", "capture_table", "parse_sizes", "main"]
+__all__ = ["layout_table", "execution_table", "capture_table", "coverage_time_table",
+           "COVERAGE_TIME_ALGORITHMS", "parse_sizes", "main"]
+
+#: Executors of the coverage-over-time comparison: the two-phase hybrid with and without the
+#: safety filter, planned flight of the hex and compact layouts, and the cheapest baseline.
+COVERAGE_TIME_ALGORITHMS = ("hybrid", "hybrid-unfiltered", "planned-hex", "planned-compact",
+                            "pure-apf")
 
 
 def parse_sizes(text: str) -> list[int]:
@@ -224,6 +233,70 @@ def capture_table(sizes, sigmas, *, seed: int = 0, budget=None,
     import pandas as pd
 
     return pd.DataFrame(rows)
+
+
+def coverage_time_table(n: int, *, trials: int = 20, seed: int = 0,
+                        algorithms=COVERAGE_TIME_ALGORITHMS, scenario: Scenario | None = None,
+                        times_s=None) -> pd.DataFrame:
+    """Coverage over time of each executor and the coverage-over-time bound for its trials.
+
+    Every algorithm flies the same ``trials`` trials (same starts, seed ``seed``). Achieved:
+    UAVs hovering on the plane by ``t`` (from their hover steps) and the union area of their
+    disks (:func:`analysis.metrics.deployed_curve`). Bound: the largest number of UAVs that
+    can be at rest on distinct slots by ``t`` from the trial's starts
+    (:func:`planner.bounds.coverage_time.coverage_time_bound`), over the layout's slots for a
+    planned algorithm and over the slots the run ended up using for a two-phase one (which
+    only learns its slots in flight).
+
+    Returns
+    -------
+    DataFrame, one row per (algorithm, trial, time): ``algorithm``, ``trial``, ``t_s``,
+    ``deployed``, ``coverage_pct``, ``bound_count``, ``bound_coverage_pct`` (coverage in % of
+    the Voronoi reference ``N 2 sqrt(3) R_s^2``); ``attrs["t_arrive"]`` holds the threat's
+    arrival time.
+    """
+    import pandas as pd
+
+    from analysis.experiment.runner import simulate_chunk
+    from analysis.metrics import deployed_curve
+    from baselines.registry import parse_algorithm
+    from planner.bounds.coverage_time import coverage_time_bound
+    from planner.model import checks
+
+    n = checks.count("n", n)
+    trials = checks.count("trials", trials)
+    seed = checks.seed("seed", seed)
+    algorithms = [parse_algorithm(a) for a in algorithms]
+    if not algorithms:
+        raise ValueError("algorithms must name at least one algorithm")
+    sc = scenario or Scenario()
+    if times_s is None:
+        times_s = np.arange(sc.arrive_steps + 1) * sc.dt
+    t = np.asarray(times_s, dtype=float)
+    ref = voronoi_reference(n, sc.safety_radius)
+    frames = []
+    for alg in algorithms:
+        res = simulate_chunk(alg, sc, n, seed, 0, trials).result
+        curve = deployed_curve(res, t)
+        for k in range(trials):
+            if alg.planned:
+                slots = res.slot[k]  # the layout's slots (each UAV's own)
+            else:
+                slots = res.slot[k][np.all(np.isfinite(res.slot[k]), axis=1)]
+            if len(slots):
+                b = coverage_time_bound(sc, res.start[k], slots)
+                count = b.count_at(t)
+                area = b.area_at(t)
+            else:
+                count, area = np.zeros(len(t), int), np.zeros(len(t))
+            frames.append(pd.DataFrame({
+                "algorithm": alg.value, "trial": k, "t_s": t,
+                "deployed": curve.deployed[k], "coverage_pct": curve.coverage_pct[k],
+                "bound_count": count, "bound_coverage_pct": 100 * area / ref}))
+    df = pd.concat(frames, ignore_index=True)
+    df.attrs["t_arrive"] = sc.t_arrive
+    df.attrs["n"] = n
+    return df
 
 
 def _parser():

@@ -11,6 +11,13 @@ has no value, i.e. the planned rows). Writes to ``--out``:
 - ``figure10.png`` — area, time, ``log10(violations + 1)`` and collisions against ``N``;
 - ``figure9.png`` — ``N = 15``: trajectories and final formation of trial 0 per algorithm.
 
+Beyond the paper's columns, a second table reports the barrier against the threat's arrival
+(time to the full barrier, share of trials that complete it, UAVs and coverage at
+``t_arrive``, the fastest threat the barrier stops) and the kinematic audit (largest speed
+and step acceleration, lowest altitude, safety-filter overrides). The default algorithms
+include the hybrid both behind the safety filter (``hybrid``) and without it
+(``hybrid-unfiltered``).
+
 Every argument is validated before any file is touched; a bad one prints a single
 ``error: ...`` line on stderr and exits with status 2.
 """
@@ -30,9 +37,15 @@ from planner.cli import (Parser, add_scenario_option, nonnegative_int, output_pa
                          positive_int, run_main, scenario_from)
 from planner.io import atomic_write, write_text
 
-__all__ = ["main", "compare", "format_table", "FIGURE9_N", "label"]
+__all__ = ["main", "compare", "format_table", "format_extra", "format_barrier", "FIGURE9_N",
+           "label", "DEFAULT_ALGORITHMS"]
 
 FIGURE9_N = 15  # [UAVs] swarm size of the paper's Figure 9
+
+#: Table 1's default rows: the paper's four, the hybrid without its safety filter, and the
+#: two planned executions (registry names, :class:`baselines.registry.Algorithm`).
+DEFAULT_ALGORITHMS = ("pure-apf", "pure-pso", "ipso", "hybrid", "hybrid-unfiltered",
+                      "planned-compact", "planned-hex")
 
 # (header, our column, paper column, our decimals, the paper's published decimals)
 _COLUMNS = (
@@ -56,6 +69,20 @@ _EXTRA = (
     ("CPU (s)", "cpu_s", 3),
 )
 
+# The barrier against the threat's arrival, and the kinematic audit (ours only):
+# (header, column, decimals); "full_barrier_pct" is computed per cell in compare()
+_BARRIER = (
+    ("Full barrier (s)", "time_to_full_barrier_s", 2),
+    ("Full barrier (% trials)", "full_barrier_pct", 0),
+    ("Deployed at arrival", "deployed_at_arrival", 2),
+    ("Cov. at arrival (%)", "coverage_at_arrival_pct", 1),
+    ("Max threat speed (m/s)", "max_threat_speed_mps", 1),
+    ("Max speed (m/s)", "max_speed_mps", 2),
+    ("Max accel. (m/s²)", "max_accel_mps2", 2),
+    ("Min altitude (m)", "min_altitude_m", 2),
+    ("Filter brakes", "filter_brakes", 1),
+)
+
 _NOTES = """\
 How each column is measured (docs/model.md §6, state at t_arrive, the threat reaching the plane):
 - Time: ours = wall time per trial of the whole simulation, measured as the wall time of a
@@ -72,6 +99,13 @@ How each column is measured (docs/model.md §6, state at t_arrive, the threat re
   continuous time (closest approach along each step's straight segments), summed over the run.
 - Planned rows (not in the paper): every UAV is given a slot of the layout up front
   (assignment: minimum sum of squared distances) and flies to it with the hybrid law.
+- Hybrid (no filter): the same hybrid law, flown without the certified safety filter.
+- Barrier table: Full barrier = when the last UAV of a trial started hovering (mean over the
+  trials where all N did, whose share is the next column); Deployed / Cov. at arrival = UAVs
+  hovering on the plane by t_arrive and their union area over the Voronoi reference; Max
+  threat speed = (distance from the threat's start to T1) / Full barrier, the fastest threat
+  whose arrival finds the barrier complete (mean over the trials that complete it). Max
+  speed / accel. / altitude: the executor's kinematic audit, extremes over the run.
 - Same start positions for every algorithm at the same (N, trial).
 Interpretations where the paper is silent (speed and acceleration limits, thresholds, PSO
 fitness, reachability of slots) are those of docs/model.md §2–§6; no parameter was tuned to match the
@@ -90,7 +124,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--trials", type=positive_int, default=50, help="trials per cell")
     p.add_argument("--sizes", type=_sizes, default="5,10,15,20,25",
                    help="comma-separated swarm sizes")
-    p.add_argument("--algorithms", type=_algorithms, default=",".join(a.value for a in Algorithm),
+    p.add_argument("--algorithms", type=_algorithms, default=",".join(DEFAULT_ALGORITHMS),
                    help="comma-separated algorithms, any of: "
                         + ", ".join(a.value for a in Algorithm))
     p.add_argument("--out", default="results/table1", help="output folder (resumable)")
@@ -161,6 +195,11 @@ def compare(results):
 
     ours = cell_means(results)
     ours["time_s"] = ours["wall_s"] + ours["assign_s"]
+    if "time_to_full_barrier_s" in results:
+        full = (results.assign(_f=results["time_to_full_barrier_s"].notna())
+                .groupby(["algorithm", "n"], sort=False)["_f"].mean() * 100)
+        ours["full_barrier_pct"] = [float(full[(a, n)])
+                                    for a, n in zip(ours["algorithm"], ours["n"])]
     paper = paper_table1()
     counts = results.groupby(["algorithm", "n"]).size()
     rows = []
@@ -174,6 +213,8 @@ def compare(results):
             row[f"paper_{pcol}"] = float(p[pcol].iloc[0]) if len(p) else math.nan
         for _, col, _d in _EXTRA:
             row[f"ours_{col}"] = float(r[col])
+        for _, col, _d in _BARRIER:
+            row[f"ours_{col}"] = float(r[col]) if col in r.index else math.nan
         row["ours_layout_s"] = float(r["layout_s"])
         rows.append(row)
     return pd.DataFrame(rows)
@@ -206,6 +247,14 @@ def format_extra(comp, *, markdown: bool = False) -> str:
     header = ["Algorithm", "N"] + [h for h, *_ in _EXTRA]
     body = [[label(r["algorithm"]), str(r["n"])]
             + [_fmt(r[f"ours_{c}"], d) for _, c, d in _EXTRA] for _, r in comp.iterrows()]
+    return _render(header, body, markdown)
+
+
+def format_barrier(comp, *, markdown: bool = False) -> str:
+    """The barrier against the threat's arrival and the kinematic audit, per cell (ours)."""
+    header = ["Algorithm", "N"] + [h for h, *_ in _BARRIER]
+    body = [[label(r["algorithm"]), str(r["n"])]
+            + [_fmt(r[f"ours_{c}"], d) for _, c, d in _BARRIER] for _, r in comp.iterrows()]
     return _render(header, body, markdown)
 
 
@@ -286,6 +335,9 @@ def _write_outputs(cfg: _Config, results, comp, wall_s: float, workers: int) -> 
             "Supplementary (ours only; Full deploy: mean over the trials where every UAV "
             "deployed, — if none):",
             format_extra(comp, markdown=True),
+            "Barrier before the threat arrives, and kinematic audit (ours only; — where no "
+            "trial completed the barrier):",
+            format_barrier(comp, markdown=True),
             _layout_note(comp),
             _NOTES.format(workers=workers),
         ]) + "\n"
@@ -325,6 +377,9 @@ def _main(args) -> int:
     print()
     print("Supplementary (ours only):")
     print(format_extra(comp))
+    print()
+    print("Barrier before the threat arrives, and kinematic audit (ours only):")
+    print(format_barrier(comp))
     written = _write_outputs(cfg, results, comp, wall, workers)
     total = time.perf_counter() - t0
     print()

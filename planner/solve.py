@@ -97,14 +97,43 @@ def _main(args) -> int:
 
 
 def _simulate(study, trials: int) -> dict:
-    from analysis.execution import execute_plan
-
-    runs = {"online hybrid": execute_plan(study.scenario, None, study.n, trials=trials,
-                                          seed=study.seed)}
+    runs = {"online hybrid": _execute(study, None, trials)}
     for name, lay in study.layouts.items():
-        runs[f"planned {name}"] = execute_plan(study.scenario, lay, study.n, trials=trials,
-                                               seed=study.seed)
-    return {"trials": trials, "runs": {k: v.to_dict() for k, v in runs.items()}}
+        runs[f"planned {name}"] = _execute(study, lay, trials)
+    return {"trials": trials, "runs": runs}
+
+
+def _execute(study, layout, trials: int) -> dict:
+    """Fly ``layout`` (planned mode; ``None``: the paper's online hybrid) over ``trials``
+    trials of the study's seed: every metric of :func:`analysis.metrics.run_metrics` (the
+    barrier before arrival and the kinematic audit included) and, per trial, the makespan
+    lower bound (rest-to-rest bottleneck from the trial's starts to the layout's slots; for
+    the online hybrid, to the slots it ended up using, where every UAV got one). The same
+    trials as :func:`analysis.execution.execute_plan`."""
+    import numpy as np
+
+    from analysis.metrics import run_metrics, trial_stats
+    from planner.bounds.makespan import makespan_min_for
+    from planner.executor.engine import run
+    from planner.model.rng import trial_rngs
+    from planner.plan import fly_plan
+
+    sc, n = study.scenario, study.n
+    rngs = trial_rngs(study.seed, n, trials)
+    if layout is None:
+        res = run(sc, n, rngs)
+    else:
+        res, _ = fly_plan(sc, layout.slots_world, rngs)
+    bound = np.full(trials, np.nan)
+    for k in range(trials):
+        used = res.slot[k]
+        if layout is not None:
+            bound[k] = makespan_min_for(sc, res.start[k], layout.slots_world).time_s
+        elif np.all(np.isfinite(used)):
+            bound[k] = makespan_min_for(sc, res.start[k], used).time_s
+    doc = run_metrics(res).to_dict()
+    doc["makespan_bound_s"] = trial_stats(bound)
+    return doc
 
 
 def _write(args, study, doc: dict) -> None:
@@ -179,14 +208,23 @@ def _bound_lines(doc: dict) -> list[str]:
 def _simulation_lines(sim: dict, seed: int) -> list[str]:
     lines = ["", f"Execution ({sim['trials']} trials, seed {seed}), means:",
              f"{'plan':18s} {'cov %':>6s} {'deployed':>8s} {'last hover s':>12s} "
-             f"{'bound s':>8s} {'ratio':>6s} {'collisions':>10s}"]
+             f"{'bound s':>8s} {'ratio':>6s} {'collisions':>10s} {'full s':>7s} "
+             f"{'full':>5s} {'cov@arr %':>9s} {'v_threat max':>12s}"]
     for label, r in sim["runs"].items():
         t, bd = r["last_hover_s"]["mean"], r["makespan_bound_s"]["mean"]
         ratio = t / bd if t is not None and bd else None
+        full = r["time_to_full_barrier_s"]
         lines.append(f"{label:18s} {r['coverage_pct']['mean']:6.2f} "
                      f"{r['deployed']['mean']:8.2f} {_fmt(t, '12.2f'):>12s} "
                      f"{_fmt(bd, '8.2f'):>8s} {_fmt(ratio, '6.2f'):>6s} "
-                     f"{r['collisions']['mean']:10.2f}")
+                     f"{r['collisions']['mean']:10.2f} {_fmt(full['mean'], '7.2f'):>7s} "
+                     f"{full['defined']:>2d}/{sim['trials']:<2d} "
+                     f"{r['coverage_at_arrival_pct']['mean']:9.2f} "
+                     f"{_fmt(r['max_threat_speed_mps']['mean'], '12.1f'):>12s}")
+    lines += ["full s: when the last UAV started hovering (mean over the trials that completed "
+              "the barrier, counted next);",
+              "v_threat max [m/s]: the fastest threat whose arrival finds the barrier complete "
+              "(same means); cov@arr: coverage at t_arrive"]
     return lines
 
 

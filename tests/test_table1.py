@@ -26,8 +26,8 @@ def tiny_run(tmp_path_factory):
 
     buf = io.StringIO()
     with redirect_stdout(buf):
-        rc = table1.main(["--trials", "2", "--sizes", "5", "--algorithms", "hybrid,pure-apf",
-                          "--out", str(out), "--no-progress"])
+        rc = table1.main(["--trials", "2", "--sizes", "5", "--algorithms",
+                          "hybrid,hybrid-unfiltered,pure-apf", "--out", str(out), "--no-progress"])
     return rc, out, buf.getvalue()
 
 
@@ -39,6 +39,46 @@ def test_tiny_run_writes_everything(tiny_run):
     # the paper's values sit beside ours: Hybrid N=5 area and Pure APF N=5 area
     assert "51.82" in stdout and "12.56" in stdout
     assert "| 51.82" in (out / "table1.md").read_text(encoding="utf-8")
+
+
+def test_default_rows_include_the_unfiltered_hybrid():
+    from baselines.registry import Algorithm
+
+    names = table1._parser().parse_args([]).algorithms
+    assert Algorithm.HYBRID in names and Algorithm.HYBRID_UNFILTERED in names
+    assert set(table1.DEFAULT_ALGORITHMS) == {a.value for a in Algorithm}
+
+
+def test_barrier_metrics_in_every_output(tiny_run):
+    import pandas as pd
+
+    from planner.model.scenario import Scenario
+
+    rc, out, stdout = tiny_run
+    assert rc == 0
+    assert "Max threat speed (m/s)" in stdout and "Hybrid APF–PSO (no filter)" in stdout
+    md = (out / "table1.md").read_text(encoding="utf-8")
+    assert "Max threat speed (m/s)" in md and "Hybrid APF–PSO (no filter)" in md
+    comp = pd.read_csv(out / "table1.csv")
+    assert {"hybrid", "hybrid-unfiltered", "pure-apf"} == set(comp["algorithm"])
+    # the unfiltered hybrid has no paper row: its paper columns are empty
+    assert comp.loc[comp["algorithm"] == "hybrid-unfiltered", "paper_area_m2"].isna().all()
+    trials = pd.read_parquet(out / "results.parquet")
+    sc = Scenario()
+    full = trials["time_to_full_barrier_s"]
+    ok = full.notna()
+    assert ok.any()
+    assert (trials.loc[ok, "max_threat_speed_mps"] * full[ok]).round(6).eq(
+        round(sc.track_length - sc.intercept_distance, 6)).all()
+    assert (trials["deployed_at_arrival"] <= trials["n"]).all()
+    assert (trials["max_speed_mps"] <= sc.v_max * (1 + 1e-9)).all()
+    for _, r in comp.iterrows():  # the cell mean is the mean over trials that completed it
+        cell = trials[(trials["algorithm"] == r["algorithm"]) & (trials["n"] == r["n"])]
+        assert r["ours_full_barrier_pct"] == pytest.approx(100 * cell[
+            "time_to_full_barrier_s"].notna().mean())
+        if cell["max_threat_speed_mps"].notna().any():
+            assert r["ours_max_threat_speed_mps"] == pytest.approx(
+                cell["max_threat_speed_mps"].mean())
 
 
 def test_paper_table_is_complete():
