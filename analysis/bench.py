@@ -1,8 +1,10 @@
 """``python -m analysis.bench`` — executor speed: time per trial and steps per second.
 
 Each case runs the hybrid law over a fixed number of steps (no early stop) on the paper's
-scenario and reports the best of ``--repeat`` runs. The vectorisation gain is the per-trial time
-of a batch against the single-trial run of the same ``n`` in the same process.
+scenario, behind the safety filter and without it, and reports the best of ``--repeat`` runs.
+The vectorisation gain is the per-trial time of a batch against the single-trial run of the
+same ``n`` in the same process; the filter cost is the filtered time over the unfiltered time
+of the same case in the same process.
 """
 
 from __future__ import annotations
@@ -33,15 +35,17 @@ def bench(cases=CASES, *, repeat: int = 3, max_pair_work: float = 2e8, scenario=
     rows = []
     for batch, n in tqdm(cases, desc="bench", unit="case", disable=not progress):
         steps = int(min(full, max(10, max_pair_work // (batch * n * n))))
-        best = float("inf")
+        best = {True: float("inf"), False: float("inf")}
         for r in range(repeat):
-            t0 = time.perf_counter()
-            run(sc, n, trial_rngs(r, n, batch), horizon_s=steps * sc.dt,
-                stop_when_settled=False)
-            best = min(best, time.perf_counter() - t0)
-        rows.append({"batch": batch, "n": n, "steps": steps, "wall_s": best,
-                     "steps_per_s": steps / best,
-                     "s_per_trial_full": best / steps * full / batch})
+            for filtered in (True, False):
+                t0 = time.perf_counter()
+                run(sc, n, trial_rngs(r, n, batch), horizon_s=steps * sc.dt,
+                    stop_when_settled=False, safety_filter=filtered)
+                best[filtered] = min(best[filtered], time.perf_counter() - t0)
+        rows.append({"batch": batch, "n": n, "steps": steps, "wall_s": best[True],
+                     "steps_per_s": steps / best[True],
+                     "s_per_trial_full": best[True] / steps * full / batch,
+                     "filter_cost": best[True] / best[False]})
     single = {row["n"]: row["s_per_trial_full"] for row in rows if row["batch"] == 1}
     for row in rows:
         ref = single.get(row["n"])
@@ -52,12 +56,14 @@ def bench(cases=CASES, *, repeat: int = 3, max_pair_work: float = 2e8, scenario=
 
 def format_rows(rows: list[dict], full_steps: int = 504) -> str:
     head = (f"{'batch':>5s} {'n':>5s} {'steps':>5s} {'wall s':>8s} {'steps/s':>9s} "
-            f"{f's/trial ({full_steps} steps)':>20s} {'gain vs batch 1':>16s}")
+            f"{f's/trial ({full_steps} steps)':>20s} {'gain vs batch 1':>16s} "
+            f"{'filter cost':>12s}")
     lines = [head, "-" * len(head)]
     for r in rows:
         gain = f"{r['gain_vs_batch1']:.1f}x" if r["gain_vs_batch1"] else "—"
         lines.append(f"{r['batch']:5d} {r['n']:5d} {r['steps']:5d} {r['wall_s']:8.3f} "
-                     f"{r['steps_per_s']:9.1f} {r['s_per_trial_full']:20.4f} {gain:>16s}")
+                     f"{r['steps_per_s']:9.1f} {r['s_per_trial_full']:20.4f} {gain:>16s} "
+                     f"{r['filter_cost']:11.2f}x")
     return "\n".join(lines)
 
 

@@ -7,7 +7,8 @@ Seven algorithms, every one a motion law flown by :func:`planner.executor.engine
   certified safety filter, ``hybrid-unfiltered`` is the same law without it;
 - two *planned* executions (beyond the paper): the slots of a layout are decided first (the
   ``compact`` NLP packing or the ``hex`` lattice), each UAV is assigned one by minimum sum of
-  squared distances, and the hybrid law flies them there.
+  squared distances, and the tracking law flies the straight-line CAPT reference of that
+  assignment behind the safety filter (:mod:`planner.executor.tracking`).
 
 Every CLI, the experiment runner and the tests take algorithms from here by name.
 """
@@ -27,8 +28,8 @@ class Algorithm(enum.Enum):
     IPSO = "ipso"  # PSO + extra attraction on the best particle, two-phase
     HYBRID = "hybrid"  # hybrid APF–PSO, two-phase (paper §2), behind the safety filter
     HYBRID_UNFILTERED = "hybrid-unfiltered"  # the same law without the safety filter
-    PLANNED_COMPACT = "planned-compact"  # compact NLP layout, assigned, flown with the hybrid law
-    PLANNED_HEX = "planned-hex"  # hex-lattice layout, assigned, flown with the hybrid law
+    PLANNED_COMPACT = "planned-compact"  # compact NLP layout, assigned, reference tracked
+    PLANNED_HEX = "planned-hex"  # hex-lattice layout, assigned, reference tracked
 
     @property
     def label(self) -> str:

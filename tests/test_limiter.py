@@ -167,3 +167,16 @@ def test_filter_default_per_law_and_override(algorithm, default):
     res = run(SC, 4, trial_rngs(0, 4, 1), law=make_law(algorithm), horizon_s=0.5,
               safety_filter=not default)
     assert res.safety is (not default)
+
+
+def test_pairwise_segment_distance_equals_the_dense_one():
+    from planner.executor.limiter import segment_distance_pairs
+
+    rng = np.random.default_rng(9)
+    p, u, q, w = (rng.normal(size=(1, 9, 3)) * 2 for _ in range(4))
+    u[0, :2] = 0.0
+    dense = segment_distance(p, u, q, w)[0]
+    i, j = np.meshgrid(np.arange(9), np.arange(9), indexing="ij")
+    pairs = segment_distance_pairs(p[0, i.ravel()], u[0, i.ravel()], q[0, j.ravel()],
+                                   w[0, j.ravel()])
+    assert np.allclose(pairs, dense.ravel(), atol=1e-7)

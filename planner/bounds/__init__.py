@@ -1,7 +1,10 @@
 """Bounds no layout or executor can beat (docs/model.md §8).
 
 - :mod:`planner.bounds.geometry` — area, capture probability, enclosing radius;
-- :mod:`planner.bounds.rest` — minimum arrival steps from rest (closed form);
-- :mod:`planner.bounds.makespan` — the deployment makespan by SOCP and bottleneck assignment
-  (imports cvxpy, so it is not loaded with this package).
+- :mod:`planner.bounds.rest` — minimum arrival and rest-to-rest steps (closed form);
+- :mod:`planner.bounds.makespan` — the deployment makespan: rest to rest by bottleneck
+  assignment (the one reported), and the arrival bound by SOCP (imports cvxpy, so it is not
+  loaded with this package);
+- :mod:`planner.bounds.coverage_time` — coverage over time: how many UAVs can be at rest on
+  distinct slots by each time (bipartite matching).
 """

@@ -42,7 +42,7 @@ import numpy as np
 from planner.model.scenario import Scenario
 
 __all__ = ["clamp_velocity", "braking_length", "stop_speed", "arrival_guard", "landing",
-           "segment_distance", "limit_velocity", "FILTER_MARGIN_M", "ARRIVE_BRAKE_FRACTION"]
+           "segment_distance", "segment_distance_pairs", "limit_velocity", "FILTER_MARGIN_M", "ARRIVE_BRAKE_FRACTION"]
 
 #: [m] a candidate corridor must clear others by d_safe plus this (floating-point slack)
 FILTER_MARGIN_M = 1e-6
@@ -202,21 +202,21 @@ def limit_velocity(pos: np.ndarray, vel: np.ndarray, v_star: np.ndarray, hoverin
     if filtered and n > 1:
         w = _corridor(vel, braking_length(speed, brake=a_max, dt=dt))
         need = sc.safe_distance + FILTER_MARGIN_M
-        exempt = None if distance is None else distance < sc.safe_distance
-        bad = _conflicts(pos, u, w, u, need, exempt)
-        first = ~bad.any(axis=2)
-        if not np.all(first | ~accept):
+        pairs = _near_pairs(pos, speed, sc, need, distance)
+        bad = _conflicts(pos, u, w, u, need, pairs)
+        first = ~bad
+        if np.any(accept & bad):
             # second try for the UAVs refused: slide, i.e. drop the approach toward every
             # neighbour it conflicts with; checked against the others' final choices
             # (accepted: their candidate; refused: their slide or a brake inside w)
-            v2 = _slide(pos, v, bad)
+            v2 = _slide(pos, v, bad, pairs, u, w, need)
             c2 = clamp_velocity(vel, v2, a_max=a_max, v_max=sc.v_max, dt=dt)
             c2_len = np.linalg.norm(c2, axis=-1)
             u2 = _corridor(c2, c2_len * dt + braking_length(c2_len, brake=a_max, dt=dt))
-            retry = accept & ~first
+            retry = accept & bad
             u_other = np.where(retry[..., None], u2, u)
             ground2 = pos[..., 2] + np.minimum(u2[..., 2], 0.0) >= sc.ground_clearance
-            ok2 = ~_conflicts(pos, u2, w, u_other, need, exempt).any(axis=2) & ground2 & retry
+            ok2 = ~_conflicts(pos, u2, w, u_other, need, pairs) & ground2 & retry
             c = np.where(ok2[..., None], c2, c)
             first |= ok2
         braked = np.sum(accept & ~first & np.any(c != f, axis=-1), axis=1)
@@ -224,25 +224,80 @@ def limit_velocity(pos: np.ndarray, vel: np.ndarray, v_star: np.ndarray, hoverin
     return np.where(accept[..., None], c, f), braked
 
 
-def _conflicts(pos, u, w, u_other, need, exempt):
-    """``(batch, n, n)`` bool: corridor ``u_i`` comes within ``need`` of ``j``'s current
-    corridor ``w_j`` or its chosen corridor ``u_other_j`` (self pairs and exempt pairs
-    excluded)."""
-    bad = (segment_distance(pos, u, pos, u_other) < need) | (segment_distance(pos, u, pos, w)
-                                                            < need)
-    idx = np.arange(pos.shape[1])
-    bad[:, idx, idx] = False
-    if exempt is not None:
-        bad &= ~exempt
-    return bad
+def _near_pairs(pos, speed, sc, need, distance):
+    """Index arrays ``(b, i, j)``, ``i != j``, of the pairs whose corridors can come within
+    ``need`` this step: any corridor of UAV ``i`` (its current one or a candidate, speed at
+    most ``min(v_max, |v_i| + a_max dt)``) is no longer than ``g = s dt + L(s)`` at that
+    speed, so pairs farther apart than ``g_i + g_j + need`` cannot conflict. Pairs already
+    closer than ``d_safe`` are exempt (docs/model.md §3.3)."""
+    dt, a_max = sc.dt, sc.a_max
+    top = np.minimum(sc.v_max, speed + a_max * dt)
+    reach = top * dt + braking_length(top, brake=a_max, dt=dt)
+    if distance is None:
+        from planner.executor.fields import pair_distance
+
+        distance = pair_distance(pos)
+    near = distance < reach[:, :, None] + reach[:, None, :] + need
+    near &= distance >= sc.safe_distance  # also drops i == j
+    return np.nonzero(near)
 
 
-def _slide(pos: np.ndarray, v: np.ndarray, bad: np.ndarray) -> np.ndarray:
-    """``v_i`` less its approach speed toward each neighbour ``j`` with ``bad_ij`` (no
-    ``(batch, n, n, 3)`` array: the sums over ``j`` are matrix products)."""
-    xv = np.sum(pos * v, axis=-1)
-    rel = v @ np.swapaxes(pos, 1, 2) - xv[:, :, None]  # v_i . (x_j - x_i)
-    sq = np.sum(pos * pos, axis=-1)
-    d2 = sq[:, :, None] + sq[:, None, :] - 2.0 * (pos @ np.swapaxes(pos, 1, 2))
-    coef = np.where(bad & (rel > 0), rel / np.maximum(d2, 1e-12), 0.0)  # along x_j - x_i
-    return v - (coef @ pos - coef.sum(axis=2)[..., None] * pos)
+def segment_distance_pairs(p, u, q, w) -> np.ndarray:
+    """Least distance ``(P,)`` between segments ``p_k + s u_k`` and ``q_k + t w_k`` (rows of
+    ``(P, 3)`` arrays); the same closest-point rule as :func:`segment_distance`."""
+    r = p - q
+    a = np.einsum("ij,ij->i", u, u)
+    e = np.einsum("ij,ij->i", w, w)
+    b = np.einsum("ij,ij->i", u, w)
+    c = np.einsum("ij,ij->i", u, r)
+    f = np.einsum("ij,ij->i", w, r)
+    tiny = 1e-18
+    a_ok, e_ok = a > tiny, e > tiny
+    a_s, e_s = np.where(a_ok, a, 1.0), np.where(e_ok, e, 1.0)
+    denom = a * e - b * b
+    s = np.where(denom > 1e-12 * a * e + tiny,
+                 np.clip((b * f - c * e) / np.where(denom > 0, denom, 1.0), 0.0, 1.0), 0.0)
+    t = (b * s + f) / e_s
+    s = np.where(t < 0.0, np.clip(-c / a_s, 0.0, 1.0),
+                 np.where(t > 1.0, np.clip((b - c) / a_s, 0.0, 1.0), s))
+    t = np.clip(t, 0.0, 1.0)
+    s = np.where(a_ok, s, 0.0)
+    t = np.where(a_ok, np.where(e_ok, t, 0.0), np.where(e_ok, np.clip(f / e_s, 0.0, 1.0), 0.0))
+    s = np.where(a_ok & ~e_ok, np.clip(-c / a_s, 0.0, 1.0), s)
+    return np.linalg.norm(r + s[:, None] * u - t[:, None] * w, axis=1)
+
+
+def _pair_conflicts(pos, u, w, u_other, need, pairs):
+    """``(P,)`` bool over the pairs ``(b, i, j)``: corridor ``u_i`` comes within ``need`` of
+    ``j``'s current corridor ``w_j`` or its chosen corridor ``u_other_j``."""
+    b, i, j = pairs
+    pi, ui, pj = pos[b, i], u[b, i], pos[b, j]
+    return ((segment_distance_pairs(pi, ui, pj, u_other[b, j]) < need)
+            | (segment_distance_pairs(pi, ui, pj, w[b, j]) < need))
+
+
+def _conflicts(pos, u, w, u_other, need, pairs):
+    """``(batch, n)`` bool: UAV ``i``'s corridor ``u_i`` conflicts with some neighbour."""
+    out = np.zeros(pos.shape[:2], dtype=bool)
+    if len(pairs[0]):
+        hit = _pair_conflicts(pos, u, w, u_other, need, pairs)
+        out[pairs[0][hit], pairs[1][hit]] = True
+    return out
+
+
+def _slide(pos, v, bad, pairs, u, w, need):
+    """``v_i`` less its approach speed toward each neighbour ``j`` it conflicts with."""
+    b, i, j = pairs
+    keep = bad[b, i]
+    if np.any(keep):
+        b, i, j = b[keep], i[keep], j[keep]
+        hit = _pair_conflicts(pos, u, w, u, need, (b, i, j))
+        b, i, j = b[hit], i[hit], j[hit]
+    else:
+        return v
+    d = pos[b, j] - pos[b, i]
+    rel = np.einsum("ij,ij->i", v[b, i], d)
+    coef = np.where(rel > 0, rel / np.maximum(np.einsum("ij,ij->i", d, d), 1e-12), 0.0)
+    out = v.copy()
+    np.add.at(out, (b, i), -coef[:, None] * d)
+    return out
