@@ -109,11 +109,12 @@ def _execute(study, layout, trials: int) -> dict:
     barrier before arrival and the kinematic audit included) and, per trial, the makespan
     lower bound (rest-to-rest bottleneck from the trial's starts to the layout's slots; for
     the online hybrid, to the slots it ended up using, where every UAV got one). The same
-    trials as :func:`analysis.execution.execute_plan`."""
+    trials and bound as :func:`analysis.execution.execute_plan`, which reports fewer
+    metrics."""
     import numpy as np
 
     from analysis.metrics import run_metrics, trial_stats
-    from planner.bounds.makespan import makespan_min_for
+    from planner.bounds.makespan import rest_makespan_for
     from planner.executor.engine import run
     from planner.model.rng import trial_rngs
     from planner.plan import fly_plan
@@ -128,9 +129,9 @@ def _execute(study, layout, trials: int) -> dict:
     for k in range(trials):
         used = res.slot[k]
         if layout is not None:
-            bound[k] = makespan_min_for(sc, res.start[k], layout.slots_world).time_s
+            bound[k] = rest_makespan_for(sc, res.start[k], layout.slots_world).time_s
         elif np.all(np.isfinite(used)):
-            bound[k] = makespan_min_for(sc, res.start[k], used).time_s
+            bound[k] = rest_makespan_for(sc, res.start[k], used).time_s
     doc = run_metrics(res).to_dict()
     doc["makespan_bound_s"] = trial_stats(bound)
     return doc

@@ -12,6 +12,7 @@ import pytest
 from analysis.metrics import deployed_curve
 from planner.assign import bottleneck_assignment
 from planner.bounds.coverage_time import coverage_time_bound, matching_size, rest_steps_matrix
+from planner.bounds.makespan import rest_makespan_for
 from planner.bounds.rest import rest_to_rest_steps
 from planner.executor.engine import run
 from planner.layouts.build import build_layout
@@ -69,6 +70,8 @@ def test_step_curve_is_monotone_and_ends_at_the_bottleneck(seed):
     _, kstar = bottleneck_assignment(rest_steps_matrix(SC, starts, slots).astype(float))
     assert b.steps[-1] == int(kstar)
     assert b.full_time_s == pytest.approx(kstar * SC.dt)
+    if n <= m:  # the project's rest-to-rest makespan bound is the same number
+        assert b.full_time_s == pytest.approx(rest_makespan_for(SC, starts, slots).time_s)
 
 
 def test_matching_size_agrees_with_brute_force_on_random_graphs():
