@@ -57,20 +57,24 @@ def simulate(scenario, algorithm: str, n: int, trials: int, seed: int, *,
              horizon_s: float | None = None, record: bool = False, slots=None):
     """Run ``trials`` trials of ``algorithm``; returns ``(RunResult, RunMetrics)``.
 
-    ``slots`` ``(n, 3)`` m (a saved plan's) are flown in planned mode by the hybrid law, as
-    the planned algorithms fly their own layouts; ``algorithm`` must then be ``hybrid``.
+    ``slots`` ``(n, 3)`` m (a saved plan's) are flown in planned mode: by the tracking law on
+    the CAPT reference of each trial's assignment, as the planned algorithms fly their own
+    layouts (``algorithm`` ``None`` or a planned one), or, with ``algorithm="hybrid"``, by
+    the hybrid law straight to the assigned slots.
     """
     from analysis.experiment.runner import simulate_chunk
     from analysis.metrics import run_metrics
     from baselines.registry import Algorithm, make_law, parse_algorithm
 
-    algorithm = parse_algorithm(algorithm)
     if slots is None:
+        algorithm = parse_algorithm("hybrid" if algorithm is None else algorithm)
         result = simulate_chunk(algorithm, scenario, n, seed, 0, trials, record=record,
                                 horizon_s=horizon_s).result
     else:
-        if algorithm is not Algorithm.HYBRID:
-            raise ValueError("a plan is flown by the hybrid law: --algorithm must be hybrid")
+        algorithm = parse_algorithm("planned-hex" if algorithm is None else algorithm)
+        if not (algorithm.planned or algorithm is Algorithm.HYBRID):
+            raise ValueError(f"--algorithm {algorithm.value}: a plan is flown by the tracking "
+                             "law (a planned algorithm, the default) or by the hybrid law")
         from planner.model.rng import trial_rngs
         from planner.plan import fly_plan
 
@@ -109,8 +113,10 @@ def _parser() -> Parser:
     p.add_argument("--trials", type=positive_int, default=50, help="independent trials")
     p.add_argument("--seed", type=nonnegative_int, default=None,
                    help="root seed (default 0, or the plan's)")
-    p.add_argument("--algorithm", default="hybrid", choices=_ALGORITHMS,
-                   help="algorithm (a plan from --plan is flown by the hybrid law)")
+    p.add_argument("--algorithm", default=None, choices=_ALGORITHMS,
+                   help="algorithm (default hybrid; a plan from --plan is flown by the "
+                        "tracking law on its CAPT reference, or with 'hybrid' by the hybrid "
+                        "law)")
     add_scenario_option(p)
     p.add_argument("--plan", metavar="PLAN.json", default=None,
                    help="fly a plan saved by planner.solve --save-plan (its scenario, slots "
@@ -157,14 +163,16 @@ def _main(args) -> int:
                                horizon_s=args.horizon,
                                record=bool(args.plot or args.save_trajectory), slots=slots)
     wall = time.perf_counter() - t0
-    doc = {"algorithm": "planned (from plan)" if slots is not None else algorithm, "n": n, "trials": args.trials, "seed": seed,
+    label = algorithm or ("planned-hex" if slots is not None else "hybrid")
+    doc = {"algorithm": f"{label} (from plan)" if slots is not None else label, "n": n,
+           "trials": args.trials, "seed": seed,
            "plan": args.plan, "scenario": scenario.to_dict(), "metrics": metrics.to_dict(),
            "wall_s_per_trial": wall / args.trials}
     emit(args.json, doc, lambda: format_table(doc))
     if args.plot:
         from analysis.figures.runs import plot_run
 
-        plot_run(result, args.plot, title=f"{algorithm} N={n}")
+        plot_run(result, args.plot, title=f"{label} N={n}")
         print(f"figure: {args.plot}", file=sys.stderr)
     if args.save_trajectory:
         save_trajectory(result, args.save_trajectory)

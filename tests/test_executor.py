@@ -41,7 +41,7 @@ def _assert_same(a, b, k_a=slice(None), k_b=slice(None)):
 
 # ------------------------------------------------------------------ stages on hand-built states
 RULES = DeployRules(t1=np.zeros(3), normal=np.array([1.0, 0, 0]), plane_tolerance=0.1,
-                    arrive_speed=0.5, stop_speed=1.0,
+                    arrive_speed=0.5, dt=0.1,
                     arrive_tolerance=0.1,
                     candidates=np.array([[0.0, 0, 0], [0, 1, 0], [0, 5, 0], [0, 0, 6]]),
                     separation=4.0)
@@ -112,11 +112,11 @@ def test_trigger_stage_without_candidates_returns_its_input():
 
 def test_arrivals_stage():
     target = np.zeros((1, 5, 3))
-    # landed and slow / landed within 1e-9 / landed but too fast to stop in one step /
-    # 0.05 m off (the limiter has not flown the landing step yet) / queued at the point
+    # at rest on the slot / within 1e-9 m and creeping 1e-9 m per step / on the slot but
+    # still moving (the landing step; it stops next step) / 0.05 m off / queued at the point
     pos = np.array([[[0, 0, 0], [1e-10, 0, 0], [0, 0, 0], [0.05, 0, 0], [0, 0, 0]]])
     state = _state(pos, [[S, S, S, S, Q]], target=target)
-    state = state.replace(vel=np.array([[[0.9, 0, 0], [0, 0.5, 0], [1.2, 0, 0], [0, 0, 0],
+    state = state.replace(vel=np.array([[[0, 0, 0], [0, 1e-8, 0], [0.9, 0, 0], [0, 0, 0],
                                          [0, 0, 0]]]))
     snap = _snapshot(state)
     out = deployment.arrivals(state, Move(pos, 12), RULES)
@@ -399,7 +399,8 @@ def test_horizon_and_early_stop():
     res = run(SC, 4, trial_rngs(1, 4, 2))
     assert res.steps < SC.arrive_steps  # everyone hovered before t_arrive
     assert np.all(res.status == Status.HOVERING)
-    assert res.steps == res.hover_step.max() + 1  # one step more: the last one stops
+    # at the last hover step, or one later if a rounding residue of v was left to zero
+    assert res.hover_step.max() <= res.steps <= res.hover_step.max() + 1
     assert not np.any(res.final_vel)
 
 

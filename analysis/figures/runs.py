@@ -123,6 +123,7 @@ ALGORITHM_COLOURS = {
     "pure-pso": "tab:orange",
     "ipso": "tab:green",
     "hybrid": "tab:red",
+    "hybrid-unfiltered": "tab:pink",
     "planned-compact": "tab:purple",
     "planned-hex": "tab:brown",
 }

@@ -12,9 +12,9 @@ Two-phase mode (the paper's online heuristic):
    end of the step or a sign change of that offset during it, takes the point where it
    reached it (``p0 + s (p1 - p0)``, ``s = off0 / (off0 - off1)``) as its slot and brakes back
    to it; every other assembling UAV of its trial joins the ready queue.
-3. :func:`arrivals` — a UAV that landed on its slot (the limiter flies the last step onto
-   it once the UAV is within ``arrive_tolerance`` and slower than ``arrive_speed_tolerance``)
-   hovers; the next step stops it and it no longer moves, so deployed UAVs are exactly
+3. :func:`arrivals` — a UAV at rest on its slot hovers (the limiter flies the last step onto
+   it once the UAV is within ``arrive_tolerance`` and slower than ``arrive_speed_tolerance``,
+   and the step after stops it there); it no longer moves, so deployed UAVs are exactly
    ``>= 2 R_s`` apart, as their slots are.
 4. :func:`ready_queue` — each step, in every trial with a queue, the queued UAV nearest ``T1``
    (the head) gets the first polar-grid candidate at least ``2 R_s`` from every occupied point
@@ -41,8 +41,9 @@ __all__ = ["DeployRules", "Move", "initial_state", "trigger", "arrivals", "ready
            "STAGES", "advance"]
 
 
-#: [m] a UAV this close to its slot has landed on it (floating-point rounding of the landing
-#: step ``x + (slot - x)``, far below any physical tolerance)
+#: [m] a UAV this close to its slot, moving less than this per step, is at rest on it
+#: (floating-point rounding of the landing step ``x + (slot - x)``, far below any physical
+#: tolerance)
 LANDED_M = 1e-9
 
 
@@ -55,7 +56,7 @@ class DeployRules:
     t1, normal : (3,) float — anchor point [m] and unit normal of the intercept plane
     plane_tolerance, arrive_tolerance : float, m — ``delta_plane`` and the hover radius
     arrive_speed : float, m/s — the capture speed of the landing step
-    stop_speed : float, m/s — ``a_max dt``: a UAV no faster stops in one step
+    dt : float, s — the step (a UAV at rest moves less than ``LANDED_M`` in one)
     candidates : (M, 3) float, m — polar-grid candidate slots in choice order, world frame
     separation : float, m — ``2 R_s``, the least distance between occupied points
     """
@@ -65,7 +66,7 @@ class DeployRules:
     plane_tolerance: float
     arrive_tolerance: float
     arrive_speed: float
-    stop_speed: float
+    dt: float
     candidates: np.ndarray
     separation: float
 
@@ -77,7 +78,7 @@ class DeployRules:
                    plane_tolerance=scenario.plane_tolerance,
                    arrive_tolerance=scenario.arrive_tolerance,
                    arrive_speed=scenario.arrive_speed_tolerance,
-                   stop_speed=scenario.a_max * scenario.dt * (1 + 1e-12),
+                   dt=scenario.dt,
                    candidates=scenario.to_world(grid.candidates()),
                    separation=2 * scenario.safety_radius)
 
@@ -159,13 +160,14 @@ def trigger(state: SwarmState, move: Move, rules: DeployRules) -> SwarmState:
 
 
 def arrivals(state: SwarmState, move: Move, rules: DeployRules) -> SwarmState:
-    """An assigned UAV that has landed on its slot (the limiter's landing step,
-    :func:`planner.executor.limiter.landing`, puts it there to within :data:`LANDED_M`)
-    hovers; its next step stops it, within ``a_max`` since the landing speed is at most
-    ``a_max dt``. Nothing is moved here."""
+    """An assigned UAV at rest on its slot hovers: within :data:`LANDED_M` of it and moving
+    less than that in the step just flown. The limiter's landing step puts it on the slot
+    (:func:`planner.executor.limiter.landing`) and its next step, within ``a_max``, stops it
+    there; so ``hover_step`` is the first step a UAV is at rest on its slot. Nothing is moved
+    here."""
     arrived = ((state.status == Status.ASSIGNED)
                & (np.linalg.norm(state.pos - state.target, axis=-1) <= LANDED_M)
-               & (np.linalg.norm(state.vel, axis=-1) <= rules.stop_speed))
+               & (np.linalg.norm(state.vel, axis=-1) * rules.dt <= LANDED_M))
     if not np.any(arrived):
         return state
     return state.replace(status=np.where(arrived, np.int8(Status.HOVERING), state.status),

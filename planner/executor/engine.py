@@ -34,8 +34,11 @@ from planner.layouts.lattice import PolarGrid
 from planner.model import checks
 from planner.model.scenario import Scenario
 
-__all__ = ["Status", "Mode", "RunResult", "run"]
+__all__ = ["Status", "Mode", "RunResult", "run", "EXECUTOR_VERSION"]
 
+#: Bump when a change of the executor changes any run's numbers (stored results then
+#: recompute: analysis.experiment.store puts it in every digest).
+EXECUTOR_VERSION = 2
 _CHUNK = 64  # [steps] random draws are taken from each trial's stream this many steps at once
 
 
