@@ -180,3 +180,18 @@ def test_pairwise_segment_distance_equals_the_dense_one():
     pairs = segment_distance_pairs(p[0, i.ravel()], u[0, i.ravel()], q[0, j.ravel()],
                                    w[0, j.ravel()])
     assert np.allclose(pairs, dense.ravel(), atol=1e-7)
+
+
+@pytest.mark.parametrize("algorithm", ["hybrid", "planned-hex"])
+def test_dense_swarm_flies_without_collision_or_ground_contact(algorithm):
+    """Beyond the paper's sizes, in a 20 x 20 x 10 m start box (the full table over N = 5..100
+    and 200 trials per cell is `python -m analysis.safety_study`)."""
+    from analysis.experiment.runner import simulate_chunk
+
+    n = 60
+    res = simulate_chunk(algorithm, BOX, n, 0, 0, 2, horizon_s=25.0).result
+    assert res.safety and np.all(res.start_conflicts == 0)
+    assert np.all(res.collisions == 0) and np.all(res.violations == 0)
+    assert res.min_pair_distance.min() >= BOX.safe_distance
+    assert np.all(res.ground_contacts == 0)
+    assert res.max_accel_mps2.max() <= BOX.a_max * (1 + 1e-9)
