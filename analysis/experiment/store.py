@@ -26,21 +26,24 @@ __all__ = ["FORMAT_VERSION", "digest", "part_path", "load_part", "write_parquet"
 
 log = logging.getLogger(__name__)
 
-FORMAT_VERSION = 2  # bump when the row schema or the trial streams change
+FORMAT_VERSION = 3  # bump when the row schema or the trial streams change
 
 
 def _layout_config(algorithm: Algorithm) -> str:
     """What a planned algorithm's layout depends on beyond scenario and seed."""
     if algorithm is Algorithm.PLANNED_COMPACT:
-        from planner.layouts.search import SearchBudget
+        from planner.layouts.search import SEARCH_VERSION, SearchBudget
 
-        return repr(SearchBudget())
+        return f"{SEARCH_VERSION}:{SearchBudget()!r}"
     return ""
 
 
 def digest(algorithm: Algorithm, scenario: Scenario, seed: int) -> str:
     """Digest of everything a chunk's numbers depend on, for part and cache names."""
-    doc = {"version": FORMAT_VERSION, "algorithm": algorithm.value, "seed": int(seed),
+    from planner.executor.engine import EXECUTOR_VERSION
+
+    doc = {"version": FORMAT_VERSION, "executor": EXECUTOR_VERSION,
+           "algorithm": algorithm.value, "seed": int(seed),
            "scenario": scenario.fields_dict(), "law": repr(make_law(algorithm)),
            "layout": _layout_config(algorithm)}
     text = json.dumps(doc, sort_keys=True, default=str)
