@@ -11,6 +11,16 @@ has no value, i.e. the planned rows). Writes to ``--out``:
 - ``figure10.png`` — area, time, ``log10(violations + 1)`` and collisions against ``N``;
 - ``figure9.png`` — ``N = 15``: trajectories and final formation of trial 0 per algorithm.
 
+A cell whose layout cannot be solved (``LayoutInfeasible``, or ``NlpFailure`` of the compact
+NLP) does not end the run: its row is marked ``failed`` in every table, the reason is listed
+under the tables and in the ``status`` column of ``table1.csv``, and the other cells are
+reported as usual. If no cell at all succeeds, the tables are still written and the exit
+status is 1.
+
+Ctrl-C stops the workers and prints one line, ``interrupted: N of M chunks stored; rerun the
+same command to resume``, with exit status 130; every stored part is whole (the store
+validates each part on load, :mod:`analysis.experiment.store`).
+
 Beyond the paper's columns, a second table reports the barrier against the threat's arrival
 (time to the full barrier, share of trials that complete it, UAVs and coverage at
 ``t_arrive``, the fastest threat the barrier stops) and the kinematic audit (largest speed
@@ -185,13 +195,43 @@ def _order() -> dict:
     return {a.value: i for i, a in enumerate(Algorithm)}
 
 
-def compare(results):
+def compare(results, failed=None):
     """Per cell: our means (``ours_<col>``) and the paper's values (``paper_<col>``, NaN where
-    the paper has none), rows in the paper's order (a DataFrame)."""
+    the paper has none), rows in the paper's order (a DataFrame). ``status`` is ``"ok"``, or
+    ``"failed: <reason>"`` for a cell of ``failed`` (``(algorithm, n, reason)`` triples,
+    default ``results.attrs["failed"]``), whose values are NaN."""
     import pandas as pd
 
-    from analysis.experiment.runner import cell_means
     from analysis.paper import table1 as paper_table1
+
+    failed = list(results.attrs.get("failed", []) if failed is None else failed)
+    paper = paper_table1()
+    rows = _our_rows(results, paper) if len(results) else []
+    for name, n, reason in failed:
+        p = paper[(paper["algorithm"] == name) & (paper["n"] == n)]
+        row = {"algorithm": name, "n": int(n), "trials": 0, "status": f"failed: {reason}"}
+        for _, _col, pcol, *_d in _COLUMNS:
+            row[f"ours_{pcol}"] = math.nan
+            row[f"paper_{pcol}"] = float(p[pcol].iloc[0]) if len(p) else math.nan
+        for _, col, _d in _EXTRA + _BARRIER:
+            row[f"ours_{col}"] = math.nan
+        row["ours_layout_s"] = math.nan
+        rows.append(row)
+    comp = pd.DataFrame(rows, columns=list(rows[0]) if rows else ["algorithm", "n", "status"])
+    if rows:
+        order = _order()
+        comp = (comp.assign(_o=comp["algorithm"].map(order)).sort_values(["_o", "n"],
+                                                                         kind="stable")
+                .drop(columns="_o").reset_index(drop=True))
+    return comp
+
+
+def _failed(comp) -> list[bool]:
+    return [str(s).startswith("failed") for s in comp.get("status", [""] * len(comp))]
+
+
+def _our_rows(results, paper) -> list[dict]:
+    from analysis.experiment.runner import cell_means
 
     ours = cell_means(results)
     ours["time_s"] = ours["wall_s"] + ours["assign_s"]
@@ -200,14 +240,13 @@ def compare(results):
                 .groupby(["algorithm", "n"], sort=False)["_f"].mean() * 100)
         ours["full_barrier_pct"] = [float(full[(a, n)])
                                     for a, n in zip(ours["algorithm"], ours["n"])]
-    paper = paper_table1()
     counts = results.groupby(["algorithm", "n"]).size()
     rows = []
     ours = ours.assign(_o=ours["algorithm"].map(_order())).sort_values(["_o", "n"])
     for _, r in ours.iterrows():
         p = paper[(paper["algorithm"] == r["algorithm"]) & (paper["n"] == r["n"])]
         row = {"algorithm": r["algorithm"], "n": int(r["n"]),
-               "trials": int(counts[(r["algorithm"], r["n"])])}
+               "trials": int(counts[(r["algorithm"], r["n"])]), "status": "ok"}
         for _, col, pcol, *_d in _COLUMNS:
             row[f"ours_{pcol}"] = float(r[col])
             row[f"paper_{pcol}"] = float(p[pcol].iloc[0]) if len(p) else math.nan
@@ -217,7 +256,7 @@ def compare(results):
             row[f"ours_{col}"] = float(r[col]) if col in r.index else math.nan
         row["ours_layout_s"] = float(r["layout_s"])
         rows.append(row)
-    return pd.DataFrame(rows)
+    return rows
 
 
 def _fmt(value: float, decimals: int) -> str:
@@ -228,7 +267,9 @@ def format_table(comp, *, markdown: bool = False) -> str:
     """Table 1 in the paper's layout, ``ours | paper`` in every cell (the paper's values
     with their published decimals; ``—`` where the paper has no value)."""
     header = ["Algorithm", "N"] + [h for h, *_ in _COLUMNS]
-    ours = {pcol: [_fmt(v, d) for v in comp[f"ours_{pcol}"]] for _, _c, pcol, d, _p in _COLUMNS}
+    bad = _failed(comp)
+    ours = {pcol: ["failed" if f else _fmt(v, d) for v, f in zip(comp[f"ours_{pcol}"], bad)]
+            for _, _c, pcol, d, _p in _COLUMNS}
     theirs = {pcol: [_fmt(v, d) for v in comp[f"paper_{pcol}"]]
               for _, _c, pcol, _d, d in _COLUMNS}
     body = []
@@ -246,7 +287,8 @@ def format_extra(comp, *, markdown: bool = False) -> str:
     """Supplementary per-cell means (ours only)."""
     header = ["Algorithm", "N"] + [h for h, *_ in _EXTRA]
     body = [[label(r["algorithm"]), str(r["n"])]
-            + [_fmt(r[f"ours_{c}"], d) for _, c, d in _EXTRA] for _, r in comp.iterrows()]
+            + ["failed" if f else _fmt(r[f"ours_{c}"], d) for _, c, d in _EXTRA]
+            for f, (_, r) in zip(_failed(comp), comp.iterrows())]
     return _render(header, body, markdown)
 
 
@@ -254,7 +296,8 @@ def format_barrier(comp, *, markdown: bool = False) -> str:
     """The barrier against the threat's arrival and the kinematic audit, per cell (ours)."""
     header = ["Algorithm", "N"] + [h for h, *_ in _BARRIER]
     body = [[label(r["algorithm"]), str(r["n"])]
-            + [_fmt(r[f"ours_{c}"], d) for _, c, d in _BARRIER] for _, r in comp.iterrows()]
+            + ["failed" if f else _fmt(r[f"ours_{c}"], d) for _, c, d in _BARRIER]
+            for f, (_, r) in zip(_failed(comp), comp.iterrows())]
     return _render(header, body, markdown)
 
 
@@ -264,7 +307,7 @@ def _render(header, body, markdown: bool) -> str:
         lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
         lines += ["| " + " | ".join(row) + " |" for row in esc]
         return "\n".join(lines)
-    widths = [max(len(h), *(len(row[i]) for row in body)) for i, h in enumerate(header)]
+    widths = [max([len(h)] + [len(row[i]) for row in body]) for i, h in enumerate(header)]
     line = lambda cells: "  ".join(c.rjust(w) if i else c.ljust(w)  # noqa: E731
                                    for i, (c, w) in enumerate(zip(cells, widths)))
     return "\n".join([line(header), "  ".join("-" * w for w in widths)]
@@ -276,21 +319,35 @@ def _figure9_results(cfg: _Config) -> dict:
     """Trial 0 of every algorithm at ``N = 15``, re-run with the trajectory recorded (the
     same stream as the experiment's trial 0)."""
     from analysis.experiment.runner import layout_slots, simulate_chunk
+    from planner.layouts.base import LayoutInfeasible
+    from planner.layouts.nlp import NlpFailure
 
     scenario = cfg.scenario
     out = {}
     for v in cfg.algorithms:
         slots = None
         if v.planned:
-            slots, _ = layout_slots(v, scenario, FIGURE9_N, cfg.seed, cache_dir=cfg.out / "parts")
+            try:
+                slots, _ = layout_slots(v, scenario, FIGURE9_N, cfg.seed,
+                                        cache_dir=cfg.out / "parts")
+            except (LayoutInfeasible, NlpFailure):
+                continue  # no layout at N = 15: the panel is left out
         out[v.value] = simulate_chunk(v, scenario, FIGURE9_N, cfg.seed, 0, 1, slots=slots,
                                       record=True).result
     order = _order()
     return dict(sorted(out.items(), key=lambda kv: order[kv[0]]))
 
 
+def failure_note(comp) -> str:
+    """One line per failed cell and its reason ("" when every cell succeeded)."""
+    lines = [f"- {label(r['algorithm'])} N={r['n']}: {str(r['status']).removeprefix('failed: ')}"
+             for f, (_, r) in zip(_failed(comp), comp.iterrows()) if f]
+    return "Failed cells (no trials; marked failed above):\n" + "\n".join(lines) if lines else ""
+
+
 def _layout_note(comp) -> str:
-    planned = comp[comp["algorithm"].str.startswith("planned")]
+    ok = [not f for f in _failed(comp)]
+    planned = comp[comp["algorithm"].str.startswith("planned").to_numpy() & ok]
     if planned.empty:
         return ""
     parts = [f"{label(r['algorithm'])} N={r['n']}: {r['ours_layout_s']:.2f} s"
@@ -310,9 +367,7 @@ def _figure9_job(cfg: _Config) -> Path:
 
 
 def _write_outputs(cfg: _Config, results, comp, wall_s: float, workers: int) -> list[Path]:
-    from concurrent.futures import ProcessPoolExecutor
-
-    from analysis.experiment.runner import cell_means
+    from analysis.experiment.runner import cell_means, worker_pool
     from analysis.figures.runs import plot_figure10
     from analysis.paper import table1 as paper_table1
 
@@ -320,7 +375,7 @@ def _write_outputs(cfg: _Config, results, comp, wall_s: float, workers: int) -> 
     written = []
     # Figure 9 re-runs one trial per algorithm and draws 3D panels: the slowest output, so
     # it is made in a side process while this one writes the rest.
-    with ProcessPoolExecutor(max_workers=1) as side:
+    with worker_pool(1) as side:
         figure9 = side.submit(_figure9_job, cfg)
         md = "\n\n".join([
             "# Table 1 reproduction",
@@ -332,6 +387,7 @@ def _write_outputs(cfg: _Config, results, comp, wall_s: float, workers: int) -> 
             f"{results.attrs.get('chunks_loaded', 0)}, computed: "
             f"{results.attrs.get('chunks_computed', 0)}.",
             format_table(comp, markdown=True),
+            failure_note(comp),
             "Supplementary (ours only; Full deploy: mean over the trials where every UAV "
             "deployed, — if none):",
             format_extra(comp, markdown=True),
@@ -356,10 +412,32 @@ def _write_outputs(cfg: _Config, results, comp, wall_s: float, workers: int) -> 
 
 
 def main(argv: list[str] | None = None) -> int:
-    return run_main(_parser(), _main, argv)
+    state: dict = {}
+    try:
+        return run_main(_parser(), lambda args: _main(args, state), argv)
+    except KeyboardInterrupt as exc:  # Ctrl-C: one line, status 130, the store resumable
+        import sys
+
+        runner = sys.modules.get("analysis.experiment.runner")  # loaded once work started
+        if runner is None:
+            print("interrupted; rerun the same command to resume", file=sys.stderr)
+            return 130
+        if not isinstance(exc, runner.Interrupted) and "chunks" in state:
+            exc = runner.Interrupted(*state["chunks"])
+        return runner.interrupted_exit(exc)
 
 
-def _main(args) -> int:
+def _write_tables(cfg: _Config, comp, md_head: str) -> list[Path]:
+    md = "\n\n".join(x for x in [md_head, format_table(comp, markdown=True),
+                                  failure_note(comp)] if x) + "\n"
+    return [write_text(cfg.out / "table1.md", md),
+            atomic_write(cfg.out / "table1.csv", lambda p: comp.to_csv(p, index=False),
+                         suffix=".csv")]
+
+
+def _main(args, state: dict) -> int:
+    import sys
+
     from analysis.experiment.runner import default_workers, run_experiment
 
     out = output_path("--out", args.out, directory=True)
@@ -368,12 +446,25 @@ def _main(args) -> int:
     workers = default_workers()
     t0 = time.perf_counter()
     results = run_experiment(cfg.algorithms, cfg.sizes, cfg.trials, cfg.seed, out_dir=cfg.out,
-                             progress=cfg.progress, workers=workers, scenario=cfg.scenario)
+                             progress=cfg.progress, workers=workers, scenario=cfg.scenario,
+                             on_failure="record")
+    chunks = results.attrs.get("chunks_loaded", 0) + results.attrs.get("chunks_computed", 0)
+    state["chunks"] = (chunks, chunks)
     wall = time.perf_counter() - t0
     comp = compare(results)
     print(f"Table 1 — ours | paper ({CITATION}); {cfg.trials} trials per cell, "
           f"seed {cfg.seed}")
     print(format_table(comp))
+    note = failure_note(comp)
+    if note:
+        print(note)
+    if len(results) == 0:  # nothing succeeded: the table says why, no figures
+        written = _write_tables(cfg, comp, "# Table 1 reproduction\n\nEvery cell failed.")
+        for p in written:
+            print(f"wrote {p}")
+        print(f"error: no cell succeeded ({len(comp)} failed; see {written[0]})",
+              file=sys.stderr)
+        return 1
     print()
     print("Supplementary (ours only):")
     print(format_extra(comp))

@@ -20,15 +20,37 @@ Trials of one ``(algorithm, n)`` cell are simulated as vectorised batches of at 
 ``chunk_trials``, spread over worker processes; with ``out_dir`` every finished chunk is stored
 as its own Parquet part (:mod:`analysis.experiment.store`), and a rerun computes only the
 missing chunks.
+
+Robustness of a long run:
+
+- *Nothing untrusted is used*: a stored part is loaded only if its header, schema, checksum
+  and value ranges check out (:func:`analysis.experiment.store.load_part`); anything else is
+  recomputed with a warning naming the file and the reason. So is a bad layout cache.
+- *Runners share an out_dir*: a runner locks every chunk it computes
+  (:func:`analysis.experiment.store.lock_chunk`, released by the kernel if the runner dies);
+  chunks another runner holds are waited for and loaded once stored, or taken over if that
+  runner ended without storing them. Each chunk is computed once; every runner returns the
+  same rows.
+- *Workers end with their parent* (:func:`worker_pool`: ``PR_SET_PDEATHSIG`` on Linux, a
+  watchdog thread elsewhere) and ignore Ctrl-C; only the main process writes files.
+- *Ctrl-C* stops the workers at once and raises :class:`Interrupted` (a
+  ``KeyboardInterrupt``) counting the chunks stored; every part is written atomically and
+  counted in the same step, so the store is whole and the count exact.
+- A planned cell whose layout cannot be solved is raised, or with ``on_failure="record"``
+  left out of the rows and listed in ``attrs["failed"]``.
 """
 
 from __future__ import annotations
 
 import logging
 import os
+import signal
+import sys
+import threading
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from dataclasses import dataclass, replace
+from contextlib import contextmanager
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Iterable, Sequence
 
@@ -45,8 +67,9 @@ from planner.model.rng import trial_rngs
 from planner.model.scenario import Scenario
 from planner.plan import fly_plan
 
-__all__ = ["TIMING_COLUMNS", "KEY_COLUMNS", "ChunkRun", "layout_slots", "simulate_chunk",
-           "run_experiment", "cell_means", "default_workers"]
+__all__ = ["TIMING_COLUMNS", "KEY_COLUMNS", "ChunkRun", "Interrupted", "layout_slots",
+           "simulate_chunk", "run_experiment", "cell_means", "default_workers", "worker_pool",
+           "interrupted_exit"]
 
 log = logging.getLogger(__name__)
 
@@ -178,51 +201,301 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def _solve_layout_job(algorithm: Algorithm, n: int, scenario: Scenario, seed: int,
-                      cache_dir: Path | None) -> tuple[np.ndarray, float]:
-    slots, solve_s = layout_slots(algorithm, scenario, n, seed, cache_dir=cache_dir)
+# ------------------------------------------------------------------------ layout failures
+def _layout_failures() -> tuple[type[BaseException], ...]:
+    from planner.layouts.base import LayoutInfeasible
+    from planner.layouts.nlp import NlpFailure
+
+    return LayoutInfeasible, NlpFailure
+
+
+@dataclass(frozen=True)
+class _LayoutFailed:
+    """A layout solve that failed in a worker, sent back as plain data (the failure types
+    need not survive pickling)."""
+
+    kind: str
+    message: str
+    status: str | None
+
+    @classmethod
+    def of(cls, exc: BaseException) -> "_LayoutFailed":
+        return cls(type(exc).__name__, str(exc), getattr(exc, "status", None))
+
+    def reason(self) -> str:
+        return f"{self.kind}: {self.message}"
+
+    def exception(self) -> BaseException:
+        infeasible, nlp = _layout_failures()
+        if self.kind == nlp.__name__:
+            exc = nlp.__new__(nlp)
+            exc.args, exc.status = (self.message,), self.status
+            return exc
+        return infeasible(self.message)
+
+
+def _solve_layout_job(algorithm: Algorithm, n: int, scenario: Scenario,
+                      seed: int) -> tuple[np.ndarray, float] | _LayoutFailed:
+    """Solve a layout in a worker; the main process stores it (workers write no file)."""
+    try:
+        slots, solve_s = layout_slots(algorithm, scenario, n, seed)
+    except _layout_failures() as exc:
+        return _LayoutFailed.of(exc)
     return np.array(slots), solve_s
 
 
+# ------------------------------------------------------------------------ worker processes
+_PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+
+def _parent_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # pragma: no cover - alive, another user's
+        return True
+    return True
+
+
+def _watch_parent(parent: int, period_s: float = 0.5) -> None:
+    ppid = os.getppid()
+    while True:
+        time.sleep(period_s)
+        if os.getppid() != ppid or not _parent_alive(parent):
+            os._exit(1)
+
+
+def _worker_init(parent: int) -> None:
+    """Initializer of every worker process: end with the parent, leave Ctrl-C to it.
+
+    On Linux the kernel kills the worker when its parent dies (``prctl(PR_SET_PDEATHSIG,
+    SIGKILL)``, which also covers ``SIGKILL`` of the parent); elsewhere a daemon thread
+    checks every 0.5 s that the parent is alive. ``SIGINT`` is ignored: the terminal sends it
+    to the whole process group, and the parent alone decides what an interrupt does (the
+    workers write no file, so stopping them loses nothing but running work).
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+    armed = False
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            armed = libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0) == 0
+        except (OSError, AttributeError):  # pragma: no cover
+            armed = False
+    if not _parent_alive(parent):  # the parent died before the death signal was armed
+        os._exit(1)
+    if not armed:  # pragma: no cover - not Linux
+        threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+
+
+def _noop() -> None:
+    return None
+
+
+@contextmanager
+def _sigint_blocked():
+    """Hold back SIGINT (delivered at the end) — around forking workers, so none starts
+    before its initializer ignores it, and around cleanup after an interrupt."""
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+def _terminate(pool: ProcessPoolExecutor) -> None:
+    """Stop a pool now: cancel what is queued and end the workers (they hold no file)."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        if p.is_alive():
+            p.terminate()
+    for p in procs:
+        p.join(timeout=30)
+        if p.is_alive():  # pragma: no cover
+            p.kill()
+            p.join(timeout=30)
+    pool.shutdown(wait=True)
+
+
+@contextmanager
+def worker_pool(max_workers: int):
+    """A ``ProcessPoolExecutor`` whose workers end with this process and ignore Ctrl-C
+    (:func:`_worker_init`); on any exception, KeyboardInterrupt included, queued work is
+    cancelled and the workers are ended at once instead of being waited for."""
+    pool = ProcessPoolExecutor(max_workers=max_workers, initializer=_worker_init,
+                               initargs=(os.getpid(),))
+    try:
+        with _sigint_blocked():
+            pool.submit(_noop)  # forks the workers with SIGINT held back
+        yield pool
+    except BaseException:
+        with _sigint_blocked():
+            _terminate(pool)
+        raise
+    pool.shutdown(wait=True)
+
+
 # ------------------------------------------------------------------------------ experiment
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C during :func:`run_experiment`: every finished chunk is stored, none half."""
+
+    def __init__(self, stored: int, total: int) -> None:
+        super().__init__(stored, total)
+        self.stored, self.total = stored, total
+
+    def __str__(self) -> str:
+        return (f"interrupted: {self.stored} of {self.total} chunks stored; rerun the same "
+                "command to resume")
+
+
+def interrupted_exit(exc: BaseException | None = None, *, file=None) -> int:
+    """Print the one line of an interrupted command on stderr and return 130 (the shell's
+    code for SIGINT). ``exc`` is the KeyboardInterrupt caught (its counts when it is an
+    :class:`Interrupted`)."""
+    line = str(exc) if isinstance(exc, Interrupted) else \
+        "interrupted; rerun the same command to resume"
+    print(line, file=file or sys.stderr, flush=True)
+    return 130
+
+
 @dataclass
 class _Plan:
-    """The chunks of an experiment: those loaded from the store and those to compute."""
+    """The chunks of an experiment: loaded from the store, to compute (locked by this
+    runner), held by another runner, and cells whose layout failed."""
 
     done: dict  # (algorithm, n, start) -> DataFrame
     waiting: dict  # (algorithm, n) -> [_Task]
     loaded: int
+    locks: dict = field(default_factory=dict)  # (algorithm, n, start) -> store.ChunkLock
+    held: list = field(default_factory=list)  # [_Task] locked by another runner
+    failed: dict = field(default_factory=dict)  # (algorithm, n) -> reason
+    computed: int = 0
+    stored: int = 0
+
+    def release(self, key) -> None:
+        lock = self.locks.pop(key, None)
+        if lock is not None:
+            lock.release()
+
+    def release_all(self) -> None:
+        for key in list(self.locks):
+            self.release(key)
+
+
+def _load(task: _Task, key: str) -> pd.DataFrame | None:
+    return store.load_part(task.path, task.algorithm, task.n, task.start, task.stop,
+                           task.seed, key)
+
+
+def _claim(plan: _Plan, task: _Task, key: str, *, wait: bool) -> None:
+    """Lock the chunk for this runner, then load it if stored and sound or queue it for
+    computing (keeping the lock); when another runner holds it and ``wait`` is False, set it
+    aside (``plan.held``). With ``wait``, block until the holder is done."""
+    cell = (task.algorithm, task.n)
+    try:
+        lock = store.lock_chunk(task.path, wait=wait)
+    except OSError as exc:  # e.g. a read-only store: use it as it is
+        log.warning("cannot lock %s (%s); going on without a lock", task.path, exc)
+        lock = store.ChunkLock(task.path, None)
+    if lock is None:
+        plan.held.append(task)
+        return
+    df = _load(task, key)
+    if df is not None:
+        lock.release()
+        plan.done[(*cell, task.start)] = df
+        plan.loaded += 1
+        plan.stored += 1
+        return
+    if lock.fd is not None:
+        store.remove_leftovers(task.path)
+    plan.locks[(*cell, task.start)] = lock
+    plan.waiting.setdefault(cell, []).append(task)
 
 
 def _plan_chunks(algorithms, sizes, ranges, seed, scenario, parts_dir) -> _Plan:
-    done, waiting = {}, {}
-    for a in algorithms:
-        key = store.digest(a, scenario, seed)
-        for n in sizes:
-            waiting[(a, n)] = []
-            for start, stop in ranges:
-                path = store.part_path(parts_dir, a, n, start, stop, key) if parts_dir else None
-                df = (store.load_part(path, a, n, start, stop)
-                      if path is not None and path.exists() else None)
-                if df is not None:
-                    done[(a, n, start)] = df
-                else:
-                    waiting[(a, n)].append(_Task(a, n, start, stop, seed, scenario, None, 0.0,
-                                                 path))
-    return _Plan(done, waiting, len(done))
+    plan = _Plan({}, {}, 0)
+    try:
+        for a in algorithms:
+            key = store.digest(a, scenario, seed)
+            for n in sizes:
+                plan.waiting[(a, n)] = []
+                for start, stop in ranges:
+                    task = _Task(a, n, start, stop, seed, scenario, None, 0.0,
+                                 store.part_path(parts_dir, a, n, start, stop, key)
+                                 if parts_dir else None)
+                    if task.path is None:
+                        plan.waiting[(a, n)].append(task)
+                    else:
+                        _claim(plan, task, key, wait=False)
+    except BaseException:
+        plan.release_all()
+        raise
+    return plan
+
+
+def _wait_for_held(plan: _Plan, scenario: Scenario, seed: int, parts_dir: Path) -> None:
+    """Wait for the chunks another runner holds: load each once it is stored, or take it
+    over (queue it) when that runner ended without storing it.
+
+    This runner blocks only while it holds no lock: once it has taken a chunk over, the
+    others are only tried (the caller computes what it took and comes back), so two waiting
+    runners cannot wait for each other."""
+    held = [t for t in plan.held if (t.algorithm, t.n) not in plan.failed]
+    plan.held = []
+    plan.waiting = {}
+    if not held:
+        return
+    log.warning("waiting for %d chunk(s) held by another runner on %s", len(held),
+                parts_dir.parent)
+    for task in held:
+        _claim(plan, task, store.digest(task.algorithm, scenario, seed),
+               wait=not any(plan.waiting.values()))
+
+
+def _layout_for(plan: _Plan, cell, scenario, seed, parts_dir, on_failure):
+    """``(slots, solve_s)`` of a planned cell (solved in this process), or None if it
+    failed and failures are recorded."""
+    try:
+        return layout_slots(cell[0], scenario, cell[1], seed, cache_dir=parts_dir)
+    except _layout_failures() as exc:
+        if on_failure == "raise":
+            raise
+        _fail(plan, cell, _LayoutFailed.of(exc).reason())
+        return None
+
+
+def _fail(plan: _Plan, cell, reason: str) -> None:
+    log.warning("cell %s N=%d failed: %s", cell[0].value, cell[1], reason)
+    plan.failed[cell] = reason
+    for task in plan.waiting.get(cell, []):
+        plan.release((*cell, task.start))
+    plan.waiting[cell] = []
 
 
 def _execute(plan: _Plan, workers: int, scenario: Scenario, seed: int,
-             parts_dir: Path | None, progress: bool) -> None:
+             parts_dir: Path | None, progress: bool, on_failure: str) -> None:
     """Compute every waiting chunk (layouts first), storing each as it finishes."""
     left = {cell: len(tasks) for cell, tasks in plan.waiting.items()}
     bar = tqdm(total=len(left), desc="cells", unit="cell", disable=not progress)
     bar.update(sum(1 for c in left.values() if c == 0))
 
     def finish(task: _Task, df: pd.DataFrame) -> None:
+        key = (task.algorithm, task.n, task.start)
         if task.path is not None:
-            store.write_parquet(df, task.path)
-        plan.done[(task.algorithm, task.n, task.start)] = df
+            with _sigint_blocked():  # stored and counted, or neither (the count is exact)
+                store.write_part(df, task.path, task.algorithm, task.n, task.start,
+                                 task.stop, task.seed,
+                                 store.digest(task.algorithm, scenario, seed))
+                plan.stored += 1
+        plan.release(key)
+        plan.done[key] = df
+        plan.computed += 1
         left[(task.algorithm, task.n)] -= 1
         if left[(task.algorithm, task.n)] == 0:
             bar.update(1)
@@ -236,52 +509,67 @@ def _execute(plan: _Plan, workers: int, scenario: Scenario, seed: int,
             continue
         if not cell[0].planned:
             ready += tasks
-        elif cell[0] is Algorithm.PLANNED_COMPACT and workers > 1:
+            continue
+        cached = (store.load_layout(parts_dir, cell[0], cell[1],
+                                    store.digest(cell[0], scenario, seed))
+                  if parts_dir is not None else None)
+        if cached is None and cell[0] is Algorithm.PLANNED_COMPACT and workers > 1:
             unsolved.append(cell)  # the NLP runs in the pool beside the simulations
+            continue
+        found = _layout_for(plan, cell, scenario, seed, parts_dir, on_failure)
+        if found is not None:
+            ready += with_layout(cell, *found)
         else:
-            ready += with_layout(cell, *layout_slots(cell[0], scenario, cell[1], seed,
-                                                     cache_dir=parts_dir))
+            bar.update(1)
     ready.sort(key=lambda t: -t.n * (t.stop - t.start))  # longest chunks first
     try:
         if workers == 1 or len(ready) + len(unsolved) <= 1:
             for cell in unsolved:
-                ready += with_layout(cell, *layout_slots(cell[0], scenario, cell[1], seed,
-                                                         cache_dir=parts_dir))
+                found = _layout_for(plan, cell, scenario, seed, parts_dir, on_failure)
+                if found is not None:
+                    ready += with_layout(cell, *found)
+                else:
+                    bar.update(1)
             for task in ready:
                 finish(task, _run_chunk(task))
         else:
-            _run_pool(ready, unsolved, workers, scenario, seed, parts_dir, with_layout, finish)
+            _run_pool(plan, ready, unsolved, workers, scenario, seed, parts_dir, with_layout,
+                      finish, on_failure, bar)
     finally:
         bar.close()
 
 
-def _run_pool(ready, unsolved, workers, scenario, seed, parts_dir, with_layout,
-              finish) -> None:
+def _run_pool(plan, ready, unsolved, workers, scenario, seed, parts_dir, with_layout, finish,
+              on_failure, bar) -> None:
     """Layout solves and chunks in one pool; a cell's chunks are queued once its layout is
     known. Results are handled (written) in the main process as they complete."""
-    with ProcessPoolExecutor(max_workers=min(workers, len(ready) + len(unsolved))) as pool:
-        futures = {pool.submit(_solve_layout_job, a, n, scenario, seed, parts_dir): (a, n)
+    with worker_pool(min(workers, len(ready) + len(unsolved))) as pool:
+        futures = {pool.submit(_solve_layout_job, a, n, scenario, seed): (a, n)
                    for a, n in unsolved}
         futures.update({pool.submit(_run_chunk, task): task for task in ready})
-        try:
-            while futures:
-                finished, _ = wait(futures, return_when=FIRST_COMPLETED)
-                for fut in finished:
-                    what = futures.pop(fut)
-                    if isinstance(what, _Task):
-                        finish(what, fut.result())
-                        continue
-                    slots, solve_s = fut.result()
-                    slots.setflags(write=False)
-                    a, n = what
-                    _LAYOUT_MEMO[(a.value, n, store.digest(a, scenario, seed))] = (slots,
-                                                                                  solve_s)
-                    for task in with_layout(what, slots, solve_s):
-                        futures[pool.submit(_run_chunk, task)] = task
-        except BaseException:
-            for fut in futures:
-                fut.cancel()
-            raise
+        while futures:
+            finished, _ = wait(futures, return_when=FIRST_COMPLETED)
+            for fut in finished:
+                what = futures.pop(fut)
+                if isinstance(what, _Task):
+                    finish(what, fut.result())
+                    continue
+                got = fut.result()
+                if isinstance(got, _LayoutFailed):
+                    if on_failure == "raise":
+                        raise got.exception()
+                    _fail(plan, what, got.reason())
+                    bar.update(1)
+                    continue
+                slots, solve_s = got
+                slots.setflags(write=False)
+                a, n = what
+                key = store.digest(a, scenario, seed)
+                _LAYOUT_MEMO[(a.value, n, key)] = (slots, solve_s)
+                if parts_dir is not None:
+                    store.save_layout(parts_dir, a, n, key, slots, solve_s)
+                for task in with_layout(what, slots, solve_s):
+                    futures[pool.submit(_run_chunk, task)] = task
 
 
 def _distinct(name: str, values: list) -> list:
@@ -292,10 +580,16 @@ def _distinct(name: str, values: list) -> list:
     return values
 
 
+def _empty_frame() -> pd.DataFrame:
+    cols = store.expected_columns()
+    return pd.DataFrame({c: pd.Series([], dtype="str" if k == "string" else k)
+                         for c, k in cols.items()})
+
+
 def run_experiment(algorithms: Iterable[Algorithm | str], sizes: Iterable[int], trials: int,
                    seed: int, out_dir: str | os.PathLike | None = None, progress: bool = True,
                    *, scenario: Scenario | None = None, chunk_trials: int = 50,
-                   workers: int | None = None) -> pd.DataFrame:
+                   workers: int | None = None, on_failure: str = "raise") -> pd.DataFrame:
     """Run every ``(algorithm, n)`` cell for ``trials`` trials.
 
     Parameters
@@ -304,12 +598,17 @@ def run_experiment(algorithms: Iterable[Algorithm | str], sizes: Iterable[int], 
     sizes : iterable of int — swarm sizes ``N``
     trials : int — trials per cell
     seed : int >= 0 — experiment seed
-    out_dir : path, optional — resumable storage: parts under ``out_dir/parts/``, final
-        ``results.parquet`` and ``results.csv``
+    out_dir : path, optional — resumable storage: parts under ``out_dir/parts/`` (validated
+        on load, :mod:`analysis.experiment.store`), final ``results.parquet`` and
+        ``results.csv``. Several runners may share one ``out_dir``: a chunk is computed by
+        one of them and loaded by the others.
     progress : bool — tqdm bar over cells
     scenario : Scenario, default ``Scenario()``
     chunk_trials : int — trials simulated per batch (and per stored part)
     workers : int, default the CPUs available — worker processes; 1 runs in-process
+    on_failure : ``"raise"`` or ``"record"`` — when a planned cell's layout cannot be
+        solved (``LayoutInfeasible``, ``NlpFailure``): raise it, or leave the cell out of
+        the rows and list it in ``attrs["failed"]`` as ``(algorithm, n, reason)``.
 
     Returns
     -------
@@ -318,7 +617,14 @@ def run_experiment(algorithms: Iterable[Algorithm | str], sizes: Iterable[int], 
         :data:`KEY_COLUMNS` (``seed`` is the trial's stream id ``"seed:n:k"``), every
         :class:`~analysis.metrics.RunMetrics` field (``wall_s`` and ``cpu_s`` per trial of
         the simulation), ``layout_s`` (one-off layout solve of the cell, 0 online) and
-        ``assign_s`` (assignment per trial, 0 online).
+        ``assign_s`` (assignment per trial, 0 online). ``attrs``: ``chunks_loaded``,
+        ``chunks_computed`` (by this call), ``failed``.
+
+    Raises
+    ------
+    Interrupted
+        (a ``KeyboardInterrupt``) on Ctrl-C: the workers are stopped, every chunk finished
+        so far is stored and no part is half-written; its message counts them.
     """
     algorithms = _distinct("algorithms", [parse_algorithm(a) for a in algorithms])
     sizes = _distinct("sizes", [checks.count("size", s) for s in sizes])
@@ -326,17 +632,36 @@ def run_experiment(algorithms: Iterable[Algorithm | str], sizes: Iterable[int], 
     seed = checks.seed("seed", seed)
     chunk_trials = checks.count("chunk_trials", chunk_trials)
     workers = default_workers() if workers is None else checks.count("workers", workers)
+    if on_failure not in ("raise", "record"):
+        raise ValueError(f"on_failure must be 'raise' or 'record', got {on_failure!r}")
     scenario = scenario or Scenario()
     out = Path(out_dir) if out_dir is not None else None
     parts_dir = out / "parts" if out is not None else None
 
     ranges = [(k, min(k + chunk_trials, trials)) for k in range(0, trials, chunk_trials)]
-    plan = _plan_chunks(algorithms, sizes, ranges, seed, scenario, parts_dir)
-    _execute(plan, workers, scenario, seed, parts_dir, progress)
+    total = len(algorithms) * len(sizes) * len(ranges)
+    plan = None
+    try:
+        plan = _plan_chunks(algorithms, sizes, ranges, seed, scenario, parts_dir)
+        _execute(plan, workers, scenario, seed, parts_dir, progress, on_failure)
+        while plan.held:
+            _wait_for_held(plan, scenario, seed, parts_dir)
+            _execute(plan, workers, scenario, seed, parts_dir, progress, on_failure)
+    except KeyboardInterrupt:
+        with _sigint_blocked():
+            if plan is not None:
+                plan.release_all()
+        raise Interrupted(plan.stored if plan is not None else 0, total) from None
+    finally:
+        if plan is not None:
+            with _sigint_blocked():
+                plan.release_all()
 
-    frames = [plan.done[(a, n, start)] for a in algorithms for n in sizes for start, _ in ranges]
-    result = pd.concat(frames, ignore_index=True)
-    result.attrs.update(chunks_loaded=plan.loaded, chunks_computed=len(plan.done) - plan.loaded)
+    frames = [plan.done[(a, n, start)] for a in algorithms for n in sizes
+              for start, _ in ranges if (a, n) not in plan.failed]
+    result = pd.concat(frames, ignore_index=True) if frames else _empty_frame()
+    result.attrs.update(chunks_loaded=plan.loaded, chunks_computed=plan.computed,
+                        failed=[(a.value, n, why) for (a, n), why in plan.failed.items()])
     if out is not None:
         store.write_parquet(result, out / "results.parquet")
         from planner.io import atomic_write, write_json

@@ -1,17 +1,68 @@
 """Results store of the experiment runner: one Parquet part per finished chunk, named by
-everything its numbers depend on, and the layout cache of the planned algorithms.
+everything its numbers depend on, the layout cache of the planned algorithms, and the
+per-chunk locks that let several runners share one ``--out``.
 
+Names
+-----
 A part is named ``<algorithm>_n<N>_t<start>-<stop>_<digest>.parquet``; the digest covers the
-format version, the algorithm, the seed, the scenario, the motion law's parameters and, for a
-planned algorithm, the layout search's budget. A rerun with the same configuration loads the
-parts it finds, and a part whose contents are not the expected trials is recomputed.
+format version, the executor and search versions, the algorithm, the seed, the scenario, the
+motion law's parameters and, for a planned algorithm, the layout search's budget. A layout
+cache is ``layout_<algorithm>_n<N>_<digest>.npz``.
+
+A part cannot be poisoned
+-------------------------
+Every part carries, in its own Parquet key-value metadata (key ``swarmbarrier``), a JSON
+header: ``format_version``, the config ``digest``, ``algorithm``, ``n``, ``start``, ``stop``,
+``seed``, the ``schema`` (column names and dtypes, in order) and ``sha256``, a checksum of the
+data. :func:`load_part` trusts a part only if
+
+- the file reads (a truncated file has no Parquet footer and fails here),
+- the header exists and names this format version, this digest and this chunk (a foreign
+  part copied in from another configuration fails here; so does a part rewritten by a tool
+  that dropped the metadata, e.g. ``pd.read_parquet`` then ``to_parquet``),
+- the columns and dtypes are exactly :func:`expected_columns` (a missing, extra or retyped
+  column fails),
+- the checksum of the decoded columns matches the header (an edited value fails even when
+  the editor kept the metadata),
+- every value is in range (:func:`check_rows`): coverage in [0, 100] %, counts integral and
+  >= 0 (deployed UAVs at most ``n``), times, areas and distances >= 0, no infinities, and the
+  ``algorithm``, ``n``, ``trial`` and ``seed`` columns are those of the chunk.
+
+Anything else is reported with one warning naming the file and the reason, and the chunk is
+recomputed and rewritten. The same checks run before a part is written, so the store never
+holds a part its reader would reject.
+
+Why the checksum sits in the Parquet metadata, over the decoded columns: a part and its
+checksum are then one file, written by one atomic ``os.replace``
+(:func:`planner.io.atomic_write`), so no crash can leave a part beside a stale or missing
+sidecar, and a part copied elsewhere keeps its header. A checksum of the Parquet bytes cannot
+live inside those bytes; a checksum of the decoded values (name, dtype and raw bytes of every
+column, :func:`data_sha256`) does not depend on the compression or the pyarrow version, and
+it checks what the experiment actually uses. Parquet's own structure catches truncation.
+
+The layout cache (``.npz``) holds the slots, the solve time and the same kind of header
+(digest, algorithm, ``n``, checksum); a cache that does not load or does not match — a
+truncated zip raises ``BadZipFile`` — is recomputed with a warning, never raised.
+
+Locks
+-----
+:func:`lock_chunk` takes an exclusive POSIX record lock (``fcntl.lockf``) on
+``<part>.lock`` beside the part. The kernel releases such a lock when its process ends, however
+it ends (``SIGKILL`` included), so a lock is never stale: a lock file left behind by a killed
+runner is simply taken by the next one. Record locks belong to the process, so worker
+processes forked later do not hold them. The holder removes the lock file when done, while
+still holding it; a taker checks that the file it locked is still the one at the path
+(inode), which closes the race with that removal.
 """
 
 from __future__ import annotations
 
 import hashlib
+import io
 import json
 import logging
+import os
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
@@ -21,12 +72,34 @@ from baselines.registry import Algorithm, make_law
 from planner.io import atomic_write
 from planner.model.scenario import Scenario
 
-__all__ = ["FORMAT_VERSION", "digest", "part_path", "load_part", "write_parquet",
-           "load_layout", "save_layout"]
+try:  # POSIX
+    import fcntl
+except ImportError:  # pragma: no cover - not POSIX: no locking between runners
+    fcntl = None
+
+__all__ = ["FORMAT_VERSION", "META_KEY", "BadPart", "digest", "part_path", "expected_columns",
+           "data_sha256", "check_rows", "load_part", "write_part", "write_parquet",
+           "load_layout", "save_layout", "ChunkLock", "lock_chunk", "remove_leftovers"]
 
 log = logging.getLogger(__name__)
 
-FORMAT_VERSION = 3  # bump when the row schema or the trial streams change
+FORMAT_VERSION = 4  # bump when the row schema, the file format or the trial streams change
+META_KEY = b"swarmbarrier"  # Parquet key-value metadata key of a part's header
+
+_KEY_DTYPES = {"algorithm": "string", "n": "int64", "trial": "int64", "seed": "string"}
+_EXTRA_COLUMNS = ("layout_s", "assign_s")
+#: counts that cannot exceed the swarm size
+_PER_UAV_COUNTS = ("deployed", "holding", "deployed_at_arrival")
+#: other counts (events, onsets)
+_COUNTS = ("violations", "collisions", "ground_contacts", "filter_brakes", "start_conflicts")
+#: per-trial values that are always defined
+_ALWAYS_DEFINED = ("voronoi_reference_m2", "wall_s", "cpu_s", "layout_s", "assign_s")
+#: finite but of either sign
+_SIGNED = ("min_altitude_m",)
+
+
+class BadPart(ValueError):
+    """A part or layout cache that must not be used; the message is the reason."""
 
 
 def _layout_config(algorithm: Algorithm) -> str:
@@ -55,48 +128,314 @@ def part_path(parts: Path, algorithm: Algorithm, n: int, start: int, stop: int,
     return parts / f"{algorithm.value}_n{n}_t{start}-{stop}_{key}.parquet"
 
 
-def load_part(path: Path, algorithm: Algorithm, n: int, start: int,
-              stop: int) -> pd.DataFrame | None:
-    """A stored part if it is readable and holds exactly the expected trials, else None."""
+# ----------------------------------------------------------------------------- schema
+def expected_columns() -> dict[str, str]:
+    """The row schema of a part, in column order: ``{name: kind}`` with kind ``"string"``,
+    ``"int64"`` or ``"float64"`` (the key columns, every RunMetrics field, layout_s,
+    assign_s)."""
+    from analysis.metrics import RunMetrics
+
+    cols = dict(_KEY_DTYPES)
+    cols.update({f.name: "float64" for f in fields(RunMetrics)})
+    cols.update({c: "float64" for c in _EXTRA_COLUMNS})
+    return cols
+
+
+def _kind(series: pd.Series) -> str:
+    if pd.api.types.is_string_dtype(series.dtype) and not pd.api.types.is_bool_dtype(
+            series.dtype):
+        return "string"
+    return str(series.dtype)
+
+
+def _schema_of(df: pd.DataFrame) -> dict[str, str]:
+    return {str(c): _kind(df[c]) for c in df.columns}
+
+
+def data_sha256(df: pd.DataFrame) -> str:
+    """Checksum of a frame's decoded contents: every column's name, kind and values (raw
+    little-endian bytes of numbers, UTF-8 of strings), in column order. Independent of how
+    the Parquet file encodes or compresses them."""
+    h = hashlib.sha256()
+    for name in df.columns:
+        s = df[name]
+        kind = _kind(s)
+        h.update(json.dumps([str(name), kind, len(s)]).encode())
+        if kind == "string":
+            h.update(json.dumps([None if pd.isna(v) else str(v) for v in s]).encode())
+        else:
+            values = np.ascontiguousarray(s.to_numpy())
+            h.update(values.astype(values.dtype.newbyteorder("<"), copy=False).tobytes())
+    return h.hexdigest()
+
+
+def _check_schema(df: pd.DataFrame) -> None:
+    want, got = expected_columns(), _schema_of(df)
+    missing = [c for c in want if c not in got]
+    if missing:
+        raise BadPart(f"missing column(s) {', '.join(missing)}")
+    extra = [c for c in got if c not in want]
+    if extra:
+        raise BadPart(f"unexpected column(s) {', '.join(extra)}")
+    if list(got) != list(want):
+        raise BadPart("columns out of order")
+    wrong = [f"{c} is {got[c]}, expected {want[c]}" for c in want if got[c] != want[c]]
+    if wrong:
+        raise BadPart("wrong dtype: " + "; ".join(wrong))
+
+
+def check_rows(df: pd.DataFrame, algorithm: Algorithm, n: int, start: int, stop: int,
+               seed: int) -> None:
+    """Raise :class:`BadPart` unless ``df`` is exactly the rows of trials ``start .. stop-1``
+    of ``(algorithm, n)`` under ``seed``, with the schema of :func:`expected_columns` and every
+    value in range."""
+    _check_schema(df)
+    trials = np.arange(start, stop)
+    if len(df) != len(trials):
+        raise BadPart(f"{len(df)} rows, expected {len(trials)} (trials {start}..{stop - 1})")
+    if not (df["trial"].to_numpy() == trials).all():
+        raise BadPart(f"trial indices are not {start}..{stop - 1}")
+    if not (df["algorithm"] == algorithm.value).all():
+        raise BadPart(f"algorithm column is not {algorithm.value!r}")
+    if not (df["n"].to_numpy() == n).all():
+        raise BadPart(f"n column is not {n}")
+    if list(df["seed"]) != [f"{seed}:{n}:{k}" for k in trials]:
+        raise BadPart(f"seed column is not the streams {seed}:{n}:k")
+    for name, kind in expected_columns().items():
+        if kind != "float64":
+            continue
+        v = df[name].to_numpy(dtype=float)
+        nan = np.isnan(v)
+        if np.isinf(v).any():
+            raise BadPart(f"{name} holds an infinite value")
+        if name in _ALWAYS_DEFINED or name in _COUNTS or name in _PER_UAV_COUNTS:
+            if nan.any():
+                raise BadPart(f"{name} holds NaN")
+        x = v[~nan]
+        if name in _SIGNED:
+            continue
+        bad = None
+        if (x < 0).any():
+            bad = f"{name} = {float(x[x < 0][0])!r} < 0"
+        elif name.endswith("_pct") and (x > 100).any():
+            bad = f"{name} = {float(x[x > 100][0])!r} outside [0, 100] %"
+        elif (name in _COUNTS or name in _PER_UAV_COUNTS) and (x != np.round(x)).any():
+            bad = f"{name} is not a whole count"
+        elif name in _PER_UAV_COUNTS and (x > n).any():
+            bad = f"{name} = {float(x[x > n][0])!r} exceeds n = {n}"
+        elif name == "safety_filter" and not np.isin(x, (0.0, 1.0)).all():
+            bad = f"{name} is not 0 or 1"
+        if bad:
+            raise BadPart(bad)
+
+
+def _header(df: pd.DataFrame, algorithm: Algorithm, n: int, start: int, stop: int, seed: int,
+            key: str) -> dict:
+    return {"format_version": FORMAT_VERSION, "digest": key, "algorithm": algorithm.value,
+            "n": int(n), "start": int(start), "stop": int(stop), "seed": int(seed),
+            "schema": [[c, k] for c, k in _schema_of(df).items()], "sha256": data_sha256(df)}
+
+
+def _parse_part(data: bytes, algorithm: Algorithm, n: int, start: int, stop: int, seed: int,
+                key: str) -> pd.DataFrame:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
     try:
-        df = pd.read_parquet(path)
-    except Exception as exc:  # noqa: BLE001 — any unreadable part is recomputed
-        log.warning("recomputing unreadable part %s (%s)", path, exc)
-        return None
-    ok = (len(df) == stop - start and set(df["algorithm"]) == {algorithm.value}
-          and set(df["n"]) == {n} and list(df["trial"]) == list(range(start, stop)))
-    if not ok:
-        log.warning("recomputing part %s: unexpected contents", path)
-        return None
+        meta = pq.read_metadata(pa.BufferReader(data)).metadata or {}
+        df = pd.read_parquet(io.BytesIO(data))
+    except Exception as exc:  # noqa: BLE001 — any unreadable file is a bad part
+        raise BadPart(f"unreadable ({type(exc).__name__}: {exc})") from None
+    if META_KEY not in meta:
+        raise BadPart("no swarmbarrier header (foreign file, or rewritten by another tool)")
+    try:
+        head = json.loads(meta[META_KEY])
+    except ValueError:
+        raise BadPart("corrupt swarmbarrier header") from None
+    if not isinstance(head, dict):
+        raise BadPart("corrupt swarmbarrier header")
+    if head.get("format_version") != FORMAT_VERSION:
+        raise BadPart(f"format version {head.get('format_version')!r}, expected "
+                      f"{FORMAT_VERSION}")
+    if head.get("digest") != key:
+        raise BadPart(f"config digest {head.get('digest')!r}, expected {key!r} (a part of "
+                      "another configuration)")
+    chunk = {"algorithm": algorithm.value, "n": n, "start": start, "stop": stop, "seed": seed}
+    for field, value in chunk.items():
+        if head.get(field) != value:
+            raise BadPart(f"header {field} is {head.get(field)!r}, expected {value!r}")
+    _check_schema(df)
+    if head.get("schema") != [[c, k] for c, k in expected_columns().items()]:
+        raise BadPart("header schema is not the current row schema")
+    if head.get("sha256") != data_sha256(df):
+        raise BadPart("checksum mismatch (data changed after it was written)")
+    check_rows(df, algorithm, n, start, stop, seed)
     return df
 
 
+def load_part(path: Path, algorithm: Algorithm, n: int, start: int, stop: int, seed: int,
+              key: str) -> pd.DataFrame | None:
+    """A stored part if it passes every check of this module, else None (with a warning
+    naming the file and the reason; None without warning when there is no file)."""
+    try:
+        data = Path(path).read_bytes()
+    except FileNotFoundError:
+        return None
+    except OSError as exc:
+        log.warning("recomputing part %s: unreadable (%s)", path, exc)
+        return None
+    try:
+        return _parse_part(data, algorithm, n, start, stop, seed, key)
+    except BadPart as exc:
+        log.warning("recomputing part %s: %s", path, exc)
+        return None
+
+
+def write_part(df: pd.DataFrame, path: Path, algorithm: Algorithm, n: int, start: int,
+               stop: int, seed: int, key: str) -> Path:
+    """Check ``df`` as :func:`load_part` would, then write it with its header, atomically.
+
+    Raises
+    ------
+    BadPart
+        ``df`` fails the checks (a bug in the computation, not in the store).
+    """
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    try:
+        check_rows(df, algorithm, n, start, stop, seed)
+    except BadPart as exc:
+        raise BadPart(f"refusing to store chunk {path.name}: {exc}") from None
+    table = pa.Table.from_pandas(df, preserve_index=False)
+    head = json.dumps(_header(df, algorithm, n, start, stop, seed, key), sort_keys=True)
+    table = table.replace_schema_metadata({**(table.schema.metadata or {}),
+                                           META_KEY: head.encode()})
+    return atomic_write(path, lambda p: pq.write_table(table, p), suffix=".parquet")
+
+
 def write_parquet(df: pd.DataFrame, path: Path) -> Path:
+    """Write a frame (e.g. the final results) as Parquet, atomically."""
     return atomic_write(path, lambda p: df.to_parquet(p, index=False), suffix=".parquet")
 
 
+# ------------------------------------------------------------------------ layout cache
 def _layout_path(folder: Path, algorithm: Algorithm, n: int, key: str) -> Path:
     return Path(folder) / f"layout_{algorithm.value}_n{n}_{key}.npz"
 
 
+def _layout_sha(slots: np.ndarray, solve_s: float) -> str:
+    h = hashlib.sha256(np.ascontiguousarray(slots, dtype="<f8").tobytes())
+    h.update(np.float64(solve_s).astype("<f8").tobytes())
+    return h.hexdigest()
+
+
+def _read_layout(path: Path, algorithm: Algorithm, n: int, key: str):
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            slots = np.array(z["slots"], dtype=float)
+            solve_s = float(z["solve_s"])
+            head = json.loads(str(z["meta"]))
+    except KeyError as exc:
+        raise BadPart(f"no {exc} entry (written by an older version?)") from None
+    except Exception as exc:  # noqa: BLE001 — BadZipFile, EOFError, zlib.error, ValueError…
+        raise BadPart(f"unreadable ({type(exc).__name__}: {exc})") from None
+    want = {"format_version": FORMAT_VERSION, "digest": key, "algorithm": algorithm.value,
+            "n": int(n)}
+    for field, value in want.items():
+        if not isinstance(head, dict) or head.get(field) != value:
+            raise BadPart(f"header {field} is not {value!r} (a cache of another "
+                          "configuration)")
+    if slots.shape != (n, 3):
+        raise BadPart(f"slots have shape {slots.shape}, expected ({n}, 3)")
+    if not np.all(np.isfinite(slots)) or not (np.isfinite(solve_s) and solve_s >= 0):
+        raise BadPart("non-finite slots or solve time")
+    if head.get("sha256") != _layout_sha(slots, solve_s):
+        raise BadPart("checksum mismatch")
+    return slots, solve_s
+
+
 def load_layout(folder: Path, algorithm: Algorithm, n: int,
                 key: str) -> tuple[np.ndarray, float] | None:
-    """A cached layout ``(slots (n, 3) m, solve_s)`` if present and sound, else None."""
+    """A cached layout ``(slots (n, 3) m, solve_s)`` if present and sound, else None (with a
+    warning naming the file and the reason when a file is there but unusable)."""
     path = _layout_path(folder, algorithm, n, key)
     if not path.exists():
         return None
     try:
-        with np.load(path) as z:
-            slots, solve_s = np.array(z["slots"], dtype=float), float(z["solve_s"])
-    except (OSError, ValueError, KeyError):
-        slots = None
-    if slots is None or slots.shape != (n, 3) or not np.all(np.isfinite(slots)):
-        log.warning("ignoring unreadable layout cache %s", path)
+        return _read_layout(path, algorithm, n, key)
+    except BadPart as exc:
+        log.warning("recomputing layout cache %s: %s", path, exc)
         return None
-    return slots, solve_s
 
 
 def save_layout(folder: Path, algorithm: Algorithm, n: int, key: str, slots: np.ndarray,
                 solve_s: float) -> Path:
+    slots = np.asarray(slots, dtype=float)
+    head = json.dumps({"format_version": FORMAT_VERSION, "digest": key,
+                       "algorithm": algorithm.value, "n": int(n),
+                       "sha256": _layout_sha(slots, solve_s)}, sort_keys=True)
     return atomic_write(_layout_path(folder, algorithm, n, key),
-                        lambda p: np.savez(p, slots=slots, solve_s=solve_s), suffix=".npz")
+                        lambda p: np.savez(p, slots=slots, solve_s=solve_s,
+                                           meta=np.array(head)), suffix=".npz")
+
+
+# ------------------------------------------------------------------------------ locks
+@dataclass
+class ChunkLock:
+    """An exclusive lock on one chunk, held by this process until :meth:`release`."""
+
+    path: Path
+    fd: int | None
+
+    def release(self) -> None:
+        """Remove the lock file (still holding it) and drop the lock; idempotent."""
+        if self.fd is None:
+            return
+        try:
+            os.unlink(self.path)
+        except FileNotFoundError:
+            pass
+        finally:
+            os.close(self.fd)
+            self.fd = None
+
+
+def lock_chunk(part: Path, *, wait: bool = False) -> ChunkLock | None:
+    """Lock the chunk of ``part`` for this process: a :class:`ChunkLock`, or None when another
+    live process holds it (``wait=False``). With ``wait=True``, block until it is free (the
+    holder finished or died)."""
+    path = Path(str(part) + ".lock")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if fcntl is None:  # pragma: no cover
+        return ChunkLock(path, None)
+    while True:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT | getattr(os, "O_CLOEXEC", 0), 0o666)
+        try:
+            fcntl.lockf(fd, fcntl.LOCK_EX if wait else fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except (BlockingIOError, PermissionError):
+            os.close(fd)
+            return None
+        except BaseException:
+            os.close(fd)
+            raise
+        try:
+            same = os.stat(path).st_ino == os.fstat(fd).st_ino
+        except FileNotFoundError:
+            same = False
+        if not same:  # the holder removed the file after we opened it: lock the new one
+            os.close(fd)
+            continue
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode())
+        return ChunkLock(path, fd)
+
+
+def remove_leftovers(part: Path) -> None:
+    """Remove temporary files of ``part`` left by a writer that was killed mid-write (call
+    only while holding the chunk's lock: nobody else writes that part)."""
+    for tmp in Path(part).parent.glob(f".{Path(part).name}.*"):
+        try:
+            tmp.unlink()
+        except FileNotFoundError:
+            pass
