@@ -9,6 +9,7 @@ of the same case in the same process.
 
 from __future__ import annotations
 
+import argparse
 import time
 
 from planner.cli import (Parser, add_scenario_option, emit, output_path, positive_int,
@@ -69,11 +70,23 @@ def format_rows(rows: list[dict], full_steps: int = 504) -> str:
 
 def _parser() -> Parser:
     p = Parser(prog="python -m analysis.bench", description=__doc__.split("\n\n")[0])
-    p.add_argument("--repeat", type=positive_int, default=3, help="runs per case, best kept")
+    p.add_argument("--repeat", type=_repeat, default=3,
+                   help=f"runs per case, best kept (1 .. {MAX_REPEAT})")
     add_scenario_option(p)
     p.add_argument("--json", metavar="PATH", help="write the rows as JSON ('-' = stdout)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
+
+
+#: Most repeats: each is every case twice (filtered and not), about a minute.
+MAX_REPEAT = 50
+
+
+def _repeat(text: str) -> int:
+    value = positive_int(text)
+    if value > MAX_REPEAT:
+        raise argparse.ArgumentTypeError(f"must be <= {MAX_REPEAT}, got {value}")
+    return value
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -83,6 +96,10 @@ def main(argv: list[str] | None = None) -> int:
 def _main(args) -> int:
     output_path("--json", args.json)
     sc = scenario_from(args)
+    from planner.resources import check_run
+
+    for batch, n in CASES:  # each case runs at most max_pair_work pair-steps: memory only
+        check_run(batch, n, sc.arrive_steps, force=True, trials_option="batch", n_option="n")
     rows = bench(repeat=args.repeat, scenario=sc, progress=not args.no_progress)
     doc = {"scenario": sc.to_dict(), "repeat": args.repeat, "rows": rows}
     emit(args.json, doc, lambda: format_rows(rows, sc.arrive_steps))

@@ -29,8 +29,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from planner.bounds import geometry as bounds
-from planner.cli import (Parser, add_scenario_option, nonnegative_int, output_path,
-                         positive_float, positive_int, run_main, scenario_from)
+from planner.cli import (Parser, UsageError, add_force_option, add_scenario_option,
+                         nonnegative_int, output_path, positive_float, positive_int, run_main,
+                         scenario_from)
 from planner.io import write_json
 from planner.layouts.base import LayoutInfeasible, Method
 from planner.model.geometry import capture_prob, enclosing_radius, voronoi_reference
@@ -48,6 +49,10 @@ COVERAGE_TIME_ALGORITHMS = ("hybrid", "hybrid-unfiltered", "planned-hex", "plann
                             "pure-apf")
 
 
+#: Most swarm sizes one ``--sizes`` may list.
+_MAX_SIZES = 1000
+
+
 def parse_sizes(text: str) -> list[int]:
     """``"5:50:5"`` (start:stop:step, stop included) or ``"5,10,20"`` -> sorted sizes."""
     try:
@@ -59,11 +64,20 @@ def parse_sizes(text: str) -> list[int]:
             step = parts[2] if len(parts) == 3 else 1
             if step <= 0:
                 raise ValueError
-            sizes = list(range(start, stop + 1, step))
+            span = range(start, stop + 1, step)
+            if len(span) > _MAX_SIZES:
+                raise ValueError(f"--sizes {text!r} lists {len(span)} sizes, over the cap of "
+                                 f"{_MAX_SIZES}")
+            sizes = list(span)
         else:
             sizes = [int(p) for p in text.split(",") if p.strip()]
-    except ValueError:
+    except ValueError as exc:
+        if "over the cap" in str(exc):
+            raise
         raise ValueError(f"--sizes must look like 5:50:5 or 5,10,20, got {text!r}") from None
+    if len(sizes) > _MAX_SIZES:
+        raise ValueError(f"--sizes {text!r} lists {len(sizes)} sizes, over the cap of "
+                         f"{_MAX_SIZES}")
     if not sizes or min(sizes) <= 0:
         raise ValueError(f"--sizes must be positive integers, got {text!r}")
     return sorted(set(sizes))
@@ -317,14 +331,16 @@ def _parser():
     add_scenario_option(p)
     p.add_argument("--out", default="results/compare", help="output folder")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    add_force_option(p)
     return p
 
 
 def _sizes(text: str) -> list[int]:
     try:
         return parse_sizes(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc).removeprefix("--sizes ")) from None
+    except ValueError as exc:  # argparse names the option (--sizes or --capture-sizes)
+        msg = str(exc).removeprefix("--sizes ")
+        raise argparse.ArgumentTypeError(msg.replace("--sizes ", "")) from None
 
 
 def _sigmas(text: str) -> list[float]:
@@ -332,6 +348,33 @@ def _sigmas(text: str) -> list[float]:
     if not values:
         raise argparse.ArgumentTypeError("must list at least one sigma")
     return values
+
+
+def _check_work(args, sc) -> None:
+    """sigma against R_s, layout sizes and the execution rows' work, before any work."""
+    from planner.model import checks
+    from planner.resources import check_layout_size, check_run
+
+    for option, values in (("--sigma", [args.sigma]), ("--sigmas", args.sigmas)):
+        for v in values:
+            try:
+                checks.sigma("sigma", v, sc.safety_radius)
+            except ValueError as exc:
+                raise UsageError(f"{option}: {exc}") from None
+    for option, sizes in (("--sizes", args.sizes), ("--capture-sizes", args.capture_sizes)):
+        check_layout_size(max(sizes), Method, force=args.force, option=option)
+    try:  # the largest execution row, and all of them together
+        check_run(args.trials, max(args.sizes), sc.arrive_steps, force=True,
+                  trials_option="--trials", n_option="--sizes n =")
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    work = 4 * sum(args.trials * n * n * sc.arrive_steps for n in args.sizes)
+    from planner.resources import MAX_PAIR_STEPS
+
+    if work > MAX_PAIR_STEPS and not args.force:
+        raise UsageError(f"--sizes/--trials: the execution rows are ~{work:.2g} UAV-pair-steps, "
+                         f"over the cap of {MAX_PAIR_STEPS:.0e}: fewer sizes or trials, or "
+                         "--force")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -346,6 +389,7 @@ def _main(args) -> int:
 
     out = output_path("--out", args.out, directory=True)
     sc = scenario_from(args)
+    _check_work(args, sc)
     t0 = time.perf_counter()
     prog = not args.no_progress
     lay_df, layouts = layout_table(args.sizes, sigma=args.sigma, seed=args.seed, scenario=sc,

@@ -17,8 +17,8 @@ from __future__ import annotations
 import argparse
 import time
 
-from planner.cli import (Parser, add_scenario_option, emit, output_path, positive_int,
-                         run_main, scenario_from)
+from planner.cli import (Parser, UsageError, add_force_option, add_scenario_option, emit,
+                         nonnegative_int, output_path, positive_int, run_main, scenario_from)
 
 BOXES = {"paper": None, "box20": ((-10.0, -10.0, 0.0), (10.0, 10.0, 10.0))}
 DEFAULT_SIZES = (5, 10, 15, 20, 25, 30, 40, 50, 75, 100)
@@ -41,11 +41,13 @@ def _parser() -> argparse.ArgumentParser:
                    help=f"start boxes, of {', '.join(BOXES)} (default %(default)s)")
     p.add_argument("--algorithms", default="hybrid,planned-hex",
                    help="algorithms from the registry (default %(default)s)")
-    p.add_argument("--seed", type=int, default=0, help="root seed (default %(default)s)")
+    p.add_argument("--seed", type=nonnegative_int, default=0,
+                   help="root seed (default %(default)s)")
     add_scenario_option(p)
     p.add_argument("--out", default=None, help="directory for safety.csv/json/png")
     p.add_argument("--json", default=None, metavar="FILE",
                    help="also write the rows as JSON to FILE ('-' prints only JSON)")
+    add_force_option(p)
     return p
 
 
@@ -164,6 +166,30 @@ def plot(rows: list[dict], scenario, path) -> None:
     plt.close(fig)
 
 
+def _check_work(args, scenario, sizes, boxes, algorithms) -> None:
+    """Every box must be a valid scenario, each chunk must fit in memory and (without
+    --force) the whole study must stay under the work cap, before any work."""
+    from planner.resources import MAX_PAIR_STEPS, check_layout_size, check_run
+
+    for box in boxes:
+        if BOXES[box] is not None:
+            try:
+                scenario.replace(start_low=BOXES[box][0], start_high=BOXES[box][1])
+            except ValueError as exc:
+                raise UsageError(f"--boxes {box}: {exc}") from None
+    planned = [a.layout_method for a in algorithms if a.planned]
+    if planned:
+        check_layout_size(max(sizes), planned, force=args.force, option="--sizes")
+    steps = scenario.arrive_steps
+    check_run(min(args.chunk, args.trials), max(sizes), steps, force=True,
+              trials_option="--chunk", n_option="--sizes n =")
+    work = len(boxes) * len(algorithms) * args.trials * sum(n * n for n in sizes) * steps
+    if work > MAX_PAIR_STEPS and not args.force:
+        raise UsageError(f"--sizes/--trials: the study is ~{work:.2g} UAV-pair-steps, over the "
+                         f"cap of {MAX_PAIR_STEPS:.0e}: fewer sizes, trials, boxes or "
+                         "algorithms, or --force")
+
+
 def main(argv: list[str] | None = None) -> int:
     return run_main(_parser(), _main, argv)
 
@@ -174,9 +200,10 @@ def _main(args) -> int:
     sizes = _list(args.sizes, "sizes", _size)
     boxes = _list(args.boxes, "boxes", _box)
     algorithms = _list(args.algorithms, "algorithms", parse_algorithm)
-    scenario = scenario_from(args)
     out = output_path("--out", args.out, directory=True)
     output_path("--json", args.json)
+    scenario = scenario_from(args)
+    _check_work(args, scenario, sizes, boxes, algorithms)
     t0 = time.perf_counter()
     rows = study(scenario, sizes, args.trials, boxes, algorithms, seed=args.seed,
                  chunk=args.chunk, progress=args.json != "-")

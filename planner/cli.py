@@ -21,7 +21,8 @@ from pathlib import Path
 from typing import Callable
 
 __all__ = ["UsageError", "Parser", "run_main", "positive_int", "nonnegative_int",
-           "positive_float", "add_scenario_option", "scenario_from", "output_path", "emit"]
+           "positive_float", "nonnegative_float", "add_scenario_option", "add_force_option",
+           "scenario_from", "output_path", "emit"]
 
 
 class UsageError(Exception):
@@ -57,8 +58,20 @@ def run_main(parser: argparse.ArgumentParser, body: Callable[[argparse.Namespace
     try:
         return int(body(args) or 0)
     except (UsageError, ValueError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"error: {_one_line(exc)}", file=sys.stderr)
         return 2
+    except OSError as exc:  # e.g. a full disk (/dev/full-style) when the output is written
+        where = f" {exc.filename!r}" if getattr(exc, "filename", None) else ""
+        print(f"error: cannot write{where}: {exc.strerror or exc}", file=sys.stderr)
+        return 1
+    except MemoryError:
+        print("error: out of memory (the run did not fit in this machine's memory; "
+              "lower --n or --trials)", file=sys.stderr)
+        return 1
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
 
 
 def _int(text: str, minimum: int) -> int:
@@ -92,6 +105,25 @@ def positive_float(text: str) -> float:
     return value
 
 
+def nonnegative_float(text: str) -> float:
+    """argparse type: a finite real >= 0."""
+    try:
+        value = float(text)
+    except (TypeError, ValueError):
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not math.isfinite(value) or value < 0:
+        raise argparse.ArgumentTypeError(f"must be finite and >= 0, got {text!r}")
+    return value
+
+
+def add_force_option(parser: argparse.ArgumentParser) -> None:
+    """``--force``: run past the work caps of :mod:`planner.resources` (never past memory)."""
+    parser.add_argument(
+        "--force", action="store_true",
+        help="run even when the estimated work is over the cap of planner.resources (a run "
+             "that does not fit in memory is still refused)")
+
+
 def add_scenario_option(parser: argparse.ArgumentParser) -> None:
     """``--scenario FILE``: a TOML file of Scenario fields (or a saved plan/result JSON)."""
     parser.add_argument(
@@ -106,20 +138,55 @@ def scenario_from(args: argparse.Namespace, **overrides):
     (``None`` values are skipped)."""
     from planner.model.scenario import Scenario, load_scenario
 
-    sc = load_scenario(args.scenario) if getattr(args, "scenario", None) else Scenario()
+    path = getattr(args, "scenario", None)
+    if path is not None and path == "":
+        raise UsageError("--scenario must not be empty")
+    try:
+        sc = load_scenario(path) if path else Scenario()
+    except ValueError as exc:
+        raise UsageError(f"--scenario: {exc}") from None
     changes = {k: v for k, v in overrides.items() if v is not None}
-    return sc.replace(**changes) if changes else sc
+    if not changes:
+        return sc
+    try:
+        return sc.replace(**changes)
+    except ValueError as exc:
+        options = ", ".join(f"--{k.replace('_', '-')}" for k in changes)
+        raise UsageError(f"{options}: {exc}") from None
 
 
-def output_path(option: str, value: str | None, *, directory: bool = False) -> Path | None:
+#: File suffixes a figure option takes (matplotlib picks the format by it).
+FIGURE_SUFFIXES = (".png", ".pdf", ".svg", ".jpg", ".jpeg", ".eps", ".ps", ".tif", ".tiff",
+                   ".webp")
+
+
+def output_path(option: str, value: str | None, *, directory: bool = False,
+                figure: bool = False) -> Path | None:
     """Check an output path before any work: ``None`` passes, ``'-'`` is stdout (files only),
-    otherwise the parent folder must exist and be writable and the path must not be an
-    existing folder (or, with ``directory``, an existing file)."""
+    otherwise the parent folder must exist and be writable (on a read-write file system) and
+    the path must not be an existing folder, device, socket or pipe (or, with ``directory``,
+    an existing file). With ``figure`` the path must end in one of :data:`FIGURE_SUFFIXES`
+    (matplotlib would otherwise append ``.png`` to it) and ``'-'`` is refused."""
+    if figure and value is not None:
+        if value == "-":
+            raise UsageError(f"{option} needs a file path, not '-'")
+        if value and Path(value).suffix.lower() not in FIGURE_SUFFIXES:
+            raise UsageError(f"{option} {value!r} must end in one of "
+                             f"{', '.join(FIGURE_SUFFIXES)} (the figure's format)")
     if value is None or (value == "-" and not directory):
         return None if value is None else Path("-")
     if value == "":
         raise UsageError(f"{option} must not be empty")
+    if "\0" in value:
+        raise UsageError(f"{option} must not contain a NUL character")
     path = Path(value)
+    if path.exists() and not (path.is_dir() if directory else path.is_file()) \
+            and not (not directory and path.is_dir()):
+        if directory and path.is_file():
+            raise UsageError(f"{option} {value!r} exists and is not a folder")
+        raise UsageError(f"{option} {value!r} exists and is not a "
+                         f"{'folder' if directory else 'regular file'} (a device, socket or "
+                         "pipe is not written to)")
     if directory:
         if path.exists() and not path.is_dir():
             raise UsageError(f"{option} {value!r} exists and is not a folder")
@@ -132,7 +199,9 @@ def output_path(option: str, value: str | None, *, directory: bool = False) -> P
         probe = path.parent if str(path.parent) else Path(".")
         if not probe.is_dir():
             raise UsageError(f"{option} {value!r}: folder {str(probe)!r} does not exist")
-    if not os.access(probe, os.W_OK):
+        if path.exists() and not os.access(path, os.W_OK):
+            raise UsageError(f"{option} {value!r} is not writable")
+    if not os.access(probe, os.W_OK) or _read_only_fs(probe):
         raise UsageError(f"{option} {value!r}: folder {str(probe)!r} is not writable")
     return path
 
@@ -152,6 +221,15 @@ def emit(json_option: str | None, doc: dict, text: Callable[[], str]) -> None:
     print(text())
     if json_option:
         write_json(json_option, doc)
+
+
+def _read_only_fs(folder: Path) -> bool:
+    """Whether ``folder`` is on a file system mounted read-only (``os.access`` says writable
+    there for root)."""
+    try:
+        return bool(os.statvfs(folder).f_flag & os.ST_RDONLY)
+    except (OSError, AttributeError):
+        return False
 
 
 def _existing_parent(path: Path) -> Path:

@@ -95,7 +95,7 @@ class Plan:
             raise ValueError(f"{source}: starts must have shape ({n}, 3), got {starts.shape}")
         if assignment.shape != (n,) or sorted(assignment.tolist()) != list(range(n)):
             raise ValueError(f"{source}: assignment must be a permutation of 0..{n - 1}")
-        sigma = checks.positive("sigma", doc.get("sigma"))
+        sigma = checks.sigma("sigma", doc.get("sigma"), scenario.safety_radius)
         seed = checks.seed("seed", doc.get("seed"))
         bounds = layout_bounds(scenario, n, sigma)
         makespan = checks.positive("makespan_min_s",
@@ -122,8 +122,12 @@ def make_plan(scenario: Scenario, layout: Layout, *, sigma: float, seed: int) ->
     """The plan of ``layout``: trial 0's starts of ``seed``, their assignment and bounds."""
     from planner.bounds.makespan import rest_makespan_for
 
+    if not isinstance(scenario, Scenario):
+        raise ValueError(f"scenario must be a Scenario, got {type(scenario).__name__}")
+    if not isinstance(layout, Layout):
+        raise ValueError(f"layout must be a Layout, got {type(layout).__name__}")
     seed = checks.seed("seed", seed)
-    sigma = checks.positive("sigma", sigma)
+    sigma = checks.sigma("sigma", sigma, scenario.safety_radius)
     starts = sample_starts(scenario, layout.n, seed, 1)[0]
     assignment = min_sum_squares_assignment(starts, layout.slots_world)
     makespan = rest_makespan_for(scenario, starts, layout.slots_world).time_s
@@ -154,7 +158,8 @@ def assign_slots(starts: np.ndarray, slots_world: np.ndarray) -> tuple[np.ndarra
 
 
 def fly_plan(scenario: Scenario, slots_world: np.ndarray, rngs: list[np.random.Generator], *,
-             law=None, record: bool = False, horizon_s: float | None = None):
+             law=None, record: bool = False, horizon_s: float | None = None,
+             n: int | None = None):
     """Planned flight of one layout over ``len(rngs)`` trials.
 
     Each trial draws its start positions from its own generator (as
@@ -171,6 +176,11 @@ def fly_plan(scenario: Scenario, slots_world: np.ndarray, rngs: list[np.random.G
     slots_world : (n, 3) float, m
     rngs : list of numpy.random.Generator — one per trial
     law : motion law, default ``TrackingLaw()``
+    n : int, optional — UAVs per trial the caller expects; ``slots_world`` must then hold
+        exactly ``n`` slots
+
+    Every input is checked before any start is drawn (``ValueError`` naming it): the slots
+    are finite, at least ``2 R_s`` apart and not below ``ground_clearance``.
 
     Returns
     -------
@@ -181,8 +191,37 @@ def fly_plan(scenario: Scenario, slots_world: np.ndarray, rngs: list[np.random.G
     from planner.executor.reference import straight_line_reference
     from planner.executor.tracking import TrackingLaw
 
+    if not isinstance(scenario, Scenario):
+        raise ValueError(f"scenario must be a Scenario, got {type(scenario).__name__}")
     slots_world = checks.finite_array("slots_world", slots_world, (3,))
+    if slots_world.ndim != 2 or len(slots_world) == 0:
+        raise ValueError(f"slots_world must be a non-empty (n, 3) array, got "
+                         f"{slots_world.shape}")
+    if n is not None and checks.count("n", n) != len(slots_world):
+        raise ValueError(f"slots_world holds {len(slots_world)} slots for n = {n} UAVs "
+                         "(one slot per UAV)")
     n = len(slots_world)
+    if np.any(slots_world[:, 2] < scenario.ground_clearance):
+        raise ValueError(f"slots_world: a slot lies below ground_clearance "
+                         f"({scenario.ground_clearance} m; lowest z "
+                         f"{float(slots_world[:, 2].min()):.6g} m)")
+    checks.separated_points("slots_world", slots_world, 2 * scenario.safety_radius)
+    if isinstance(rngs, np.random.Generator) or not isinstance(rngs, (list, tuple)) \
+            or len(rngs) == 0:
+        raise ValueError("rngs must be a non-empty list of numpy.random.Generator, one per "
+                         "trial (planner.model.rng.trial_rngs)")
+    rngs = [checks.generator(f"rngs[{k}]", g) for k, g in enumerate(rngs)]
+    if law is not None and not callable(getattr(law, "bind", None)) \
+            and not hasattr(law, "desired_velocity"):
+        raise ValueError(f"law must be a motion law with bind(scenario), got {law!r}")
+    checks.flag("record", record)
+    if horizon_s is not None:
+        checks.positive("horizon_s", horizon_s)
+    from planner.resources import check_run
+
+    check_run(len(rngs), n, scenario.arrive_steps if horizon_s is None
+              else int(np.ceil(min(horizon_s / scenario.dt, 1e12))), record=record,
+              force=True, trials_option="len(rngs) =", n_option="n =")
     starts = np.stack([scenario.sample_starts(n, g) for g in rngs])
     goals, assign_s = assign_slots(starts, slots_world)
     reference = straight_line_reference(scenario, starts, goals)
@@ -238,7 +277,7 @@ class LayoutStudy:
                               **lay.metrics(self.scenario, self.sigma).to_dict()}
             else:
                 status, message = self.failures[name]
-                rows[name] = {"error": message, "status": status}
+                rows[name] = {"error": message, "status": status, "failed": True}
         return {"n": self.n, "sigma": self.sigma, "seed": self.seed,
                 "scenario": self.scenario.to_dict(),
                 "voronoi_reference_m2": voronoi_reference(self.n, self.scenario.safety_radius),
@@ -259,10 +298,16 @@ def study_layouts(scenario: Scenario, n: int, methods, *, sigma: float, seed: in
     from planner.layouts.base import LayoutInfeasible, Method
     from planner.layouts.build import build_layout
 
+    if not isinstance(scenario, Scenario):
+        raise ValueError(f"scenario must be a Scenario, got {type(scenario).__name__}")
     n = checks.count("n", n)
-    sigma = checks.positive("sigma", sigma)
+    sigma = checks.sigma("sigma", sigma, scenario.safety_radius)
     seed = checks.seed("seed", seed)
+    if isinstance(methods, str) or not hasattr(methods, "__iter__"):
+        raise ValueError(f"methods must be a list of method names, got {methods!r}")
     methods = [checks.choice("method", m, Method) for m in methods]
+    if not methods:
+        raise ValueError("methods must name at least one layout method")
     bounds = layout_bounds(scenario, n, sigma)  # validates before any solve
     expected = (LayoutInfeasible,)
     if any(m in (Method.COMPACT, Method.CAPTURE) for m in methods):
@@ -277,10 +322,20 @@ def study_layouts(scenario: Scenario, n: int, methods, *, sigma: float, seed: in
         except expected as exc:
             if len(methods) == 1:
                 raise
-            failures[m.value] = ((exc.status, f"solver failed: {exc}")
+            failures[m.value] = ((_failed_status(exc.status), f"solver failed: {exc}")
                                  if hasattr(exc, "status") else ("infeasible", str(exc)))
     starts = sample_starts(scenario, n, seed, 1)[0]
     makespan = {name: rest_makespan_for(scenario, starts, lay.slots_world).time_s
                 for name, lay in layouts.items()}
     return LayoutStudy(scenario, n, sigma, seed, layouts, failures, bounds, makespan,
                        tuple(m.value for m in methods))
+
+
+def _failed_status(status: str) -> str:
+    """The status of a method that gave no layout: the solver's own, unless it reads as a
+    success (the last solve converged to a point that violated the constraints), then
+    ``"failed"`` (the message keeps the solver's word)."""
+    from planner.layouts.problems import CONVERGED
+
+    status = str(status)
+    return "failed" if status in CONVERGED or status == "trivial" else status

@@ -13,8 +13,9 @@ from __future__ import annotations
 import sys
 import time
 
-from planner.cli import (Parser, add_scenario_option, emit, nonnegative_int, output_path,
-                         positive_float, positive_int, run_main, scenario_from)
+from planner.cli import (Parser, UsageError, add_force_option, add_scenario_option, emit,
+                         nonnegative_int, output_path, positive_float, positive_int, run_main,
+                         scenario_from)
 
 __all__ = ["main", "simulate", "format_table", "save_trajectory", "TRAJECTORY_KEYS"]
 
@@ -128,6 +129,7 @@ def _parser() -> Parser:
     p.add_argument("--save-trajectory", metavar="FILE.npz", default=None,
                    help="write every trial's positions (steps+1, trials, n, 3) [m], dt [s], "
                         "slots and hover steps as a NumPy .npz file")
+    add_force_option(p)
     return p
 
 
@@ -144,20 +146,56 @@ def _inputs(args):
         raise ValueError("--plan carries its own scenario: give --plan or --scenario, not both")
     from planner.plan import Plan
 
-    plan = Plan.load(args.plan)
+    if args.plan == "":
+        raise UsageError("--plan must not be empty")
+    try:
+        plan = Plan.load(args.plan)
+    except ValueError as exc:
+        raise UsageError(f"--plan: {exc}") from None
     if args.n is not None and args.n != plan.n:
         raise ValueError(f"--n {args.n} does not match the plan's {plan.n} slots")
     seed = plan.seed if args.seed is None else args.seed
     return plan.scenario, plan.n, seed, plan.layout.slots_world, args.algorithm
 
 
+def _check_resources(args, scenario, n: int) -> None:
+    """Refuse, before any work, a run that would not fit in memory or (without --force) run
+    too long (:func:`planner.resources.check_run`)."""
+    import math
+
+    from planner.resources import check_layout_size, check_run
+
+    if args.plan is None and args.algorithm in ("planned-compact", "planned-hex"):
+        check_layout_size(n, [args.algorithm.removeprefix("planned-")], force=args.force)
+    if args.horizon is None:
+        steps = scenario.arrive_steps
+    else:
+        steps = args.horizon / scenario.dt
+        if steps > 1e12:
+            raise UsageError(f"--horizon {args.horizon:g} s is {steps:.3g} steps of dt = "
+                             f"{scenario.dt:g} s (over 1e12)")
+        steps = int(math.ceil(steps - 1e-9))
+    try:
+        check_run(args.trials, n, steps, record=bool(args.plot or args.save_trajectory),
+                  force=args.force, trials_option="--trials", n_option="--n")
+    except ValueError as exc:
+        if "steps, over the cap" in str(exc):
+            raise UsageError(f"--horizon: {exc}") from None
+        raise
+
+
 def _main(args) -> int:
     output_path("--json", args.json)
-    output_path("--plot", args.plot)
-    output_path("--save-trajectory", args.save_trajectory)
+    output_path("--plot", args.plot, figure=True)
     if args.save_trajectory == "-":
         raise ValueError("--save-trajectory needs a file path, not '-'")
+    output_path("--save-trajectory", args.save_trajectory)
     scenario, n, seed, slots, algorithm = _inputs(args)
+    if slots is not None and algorithm is not None and algorithm not in (
+            "hybrid", "planned-compact", "planned-hex"):
+        raise UsageError(f"--algorithm {algorithm}: a plan is flown by the tracking law (a "
+                         "planned algorithm, the default) or by the hybrid law")
+    _check_resources(args, scenario, n)
     t0 = time.perf_counter()
     result, metrics = simulate(scenario, algorithm, n, args.trials, seed,
                                horizon_s=args.horizon,

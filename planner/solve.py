@@ -14,8 +14,9 @@ import math
 import sys
 import time
 
-from planner.cli import (Parser, add_scenario_option, emit, nonnegative_int, output_path,
-                         positive_float, positive_int, run_main, scenario_from)
+from planner.cli import (Parser, UsageError, add_force_option, add_scenario_option, emit,
+                         nonnegative_float, nonnegative_int, output_path, positive_float,
+                         positive_int, run_main, scenario_from)
 
 __all__ = ["main", "format_report"]
 
@@ -35,7 +36,7 @@ def _parser() -> Parser:
                    help="layout method to compute (repeatable; default: all four)")
     p.add_argument("--sigma", type=positive_float, default=5.0,
                    help="std. dev. [m] of the threat's crossing point on the plane")
-    p.add_argument("--min-altitude", type=float, default=None,
+    p.add_argument("--min-altitude", type=nonnegative_float, default=None,
                    help="lowest admissible slot altitude above ground [m] (default: the "
                         "scenario's, 1 m in the paper's scenario)")
     p.add_argument("--seed", type=nonnegative_int, default=0,
@@ -55,6 +56,7 @@ def _parser() -> Parser:
     p.add_argument("--plan-method", choices=_METHODS, default=None,
                    help="layout saved by --save-plan (default: compact if computed, else "
                         "the first method)")
+    add_force_option(p)
     return p
 
 
@@ -64,17 +66,44 @@ def main(argv: list[str] | None = None) -> int:
 
 def _checked_outputs(args) -> None:
     output_path("--json", args.json)
-    output_path("--plot", args.plot)
+    output_path("--plot", args.plot, figure=True)
+    if args.save_plan == "-":
+        raise UsageError("--save-plan needs a file path, not '-'")
     output_path("--save-plan", args.save_plan)
     methods = args.method or list(_METHODS)
+    if len(set(methods)) != len(methods):
+        raise UsageError(f"--method must not repeat a method, got {', '.join(methods)}")
     if args.plan_method and args.plan_method not in methods:
         raise ValueError(f"--plan-method {args.plan_method} is not among the methods computed "
                          f"({', '.join(methods)})")
 
 
+def _checked_work(args, sc) -> None:
+    """Scenario-dependent checks and the resource guards, before any work."""
+    from planner.model import checks
+    from planner.resources import check_layout_size, check_run
+
+    try:
+        checks.sigma("sigma", args.sigma, sc.safety_radius)
+    except ValueError as exc:
+        raise UsageError(f"--{exc}") from None
+    check_layout_size(args.n, args.method or _METHODS, force=args.force)
+    if args.simulate:  # memory of one batch; work of every batch (online + each layout)
+        cost = check_run(args.trials, args.n, sc.arrive_steps, force=True,
+                         trials_option="--trials", n_option="--n")
+        from planner.resources import MAX_PAIR_STEPS
+
+        work = (1 + len(args.method or _METHODS)) * cost.pair_steps
+        if work > MAX_PAIR_STEPS and not args.force:
+            raise UsageError(f"--simulate --trials {args.trials} at --n {args.n}: the runs are "
+                             f"~{work:.2g} UAV-pair-steps, over the cap of "
+                             f"{MAX_PAIR_STEPS:.0e}: fewer trials, or --force")
+
+
 def _main(args) -> int:
     _checked_outputs(args)
     sc = scenario_from(args, min_altitude=args.min_altitude)
+    _checked_work(args, sc)
     from planner.layouts.nlp import NlpFailure
     from planner.layouts.search import SearchBudget
     from planner.plan import study_layouts
@@ -87,6 +116,10 @@ def _main(args) -> int:
                               budget=budget)
     except NlpFailure as exc:
         print(f"error: solver failed: {exc}", file=sys.stderr)
+        return 1
+    if not study.layouts:  # every requested method failed: nothing to report as a result
+        why = "; ".join(f"{m}: {msg} (status {st})" for m, (st, msg) in study.failures.items())
+        print(f"error: no requested method gave a layout: {why}", file=sys.stderr)
         return 1
     doc = study.to_dict()
     if args.simulate:

@@ -9,8 +9,8 @@ last panel with every executor's mean; the threat's arrival is marked.
 
 from __future__ import annotations
 
-from planner.cli import (Parser, add_scenario_option, nonnegative_int, output_path,
-                         positive_int, run_main, scenario_from)
+from planner.cli import (Parser, UsageError, add_force_option, add_scenario_option,
+                         nonnegative_int, output_path, positive_int, run_main, scenario_from)
 
 __all__ = ["plot_coverage_time", "main"]
 
@@ -105,6 +105,7 @@ def _parser() -> Parser:
                    help="output PNG")
     p.add_argument("--csv", default=None, metavar="PATH.csv",
                    help="also write the table (one row per algorithm, trial and time)")
+    add_force_option(p)
     return p
 
 
@@ -125,6 +126,24 @@ def _algorithms(text: str) -> tuple:
     return algs
 
 
+def _check_work(args, sc, algs) -> None:
+    """Memory per executor run and (without --force) the total work, before any work."""
+    from analysis.compare import COVERAGE_TIME_ALGORITHMS
+    from baselines.registry import parse_algorithm
+    from planner.resources import MAX_PAIR_STEPS, check_layout_size, check_run
+
+    algs = [parse_algorithm(a) for a in (algs or COVERAGE_TIME_ALGORITHMS)]
+    planned = [a.layout_method for a in algs if a.planned]
+    if planned:
+        check_layout_size(args.n, planned, force=args.force)
+    check_run(args.trials, args.n, sc.arrive_steps, force=True, trials_option="--trials",
+              n_option="--n")
+    work = len(algs) * args.trials * args.n ** 2 * sc.arrive_steps
+    if work > MAX_PAIR_STEPS and not args.force:
+        raise UsageError(f"--n/--trials: the runs are ~{work:.2g} UAV-pair-steps, over the cap "
+                         f"of {MAX_PAIR_STEPS:.0e}: fewer trials or UAVs, or --force")
+
+
 def main(argv: list[str] | None = None) -> int:
     return run_main(_parser(), _main, argv)
 
@@ -134,12 +153,13 @@ def _main(args) -> int:
 
     from baselines.registry import parse_algorithm
 
-    output_path("--out", args.out)
-    output_path("--csv", args.csv)
     if args.out == "-" or args.csv == "-":
         raise ValueError("--out and --csv need file paths, not '-'")
+    output_path("--out", args.out, figure=True)
+    output_path("--csv", args.csv)
     algs = args.algorithms
     sc = scenario_from(args)
+    _check_work(args, sc, algs)
     from analysis.compare import COVERAGE_TIME_ALGORITHMS, coverage_time_table
     from planner.io import atomic_write
 

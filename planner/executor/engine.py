@@ -63,7 +63,49 @@ def _horizon_steps(scenario: Scenario, horizon_s) -> int:
     if horizon_s is None:
         return scenario.arrive_steps
     horizon_s = checks.positive("horizon_s", horizon_s)
-    return int(np.ceil(horizon_s / scenario.dt - 1e-9))
+    steps = horizon_s / scenario.dt
+    if steps > 1e12:
+        raise ValueError(f"horizon_s {horizon_s:g} s is {steps:.3g} steps of dt = "
+                         f"{scenario.dt:g} s (over 1e12): no run can simulate that")
+    return int(np.ceil(steps - 1e-9))
+
+
+def _checked_inputs(scenario, n, rngs, *, slots, grid, record, stop_when_settled,
+                    safety_filter):
+    """Every argument of :func:`run` checked before any work (``ValueError`` naming it)."""
+    if not isinstance(scenario, Scenario):
+        raise ValueError(f"scenario must be a Scenario, got {type(scenario).__name__}")
+    n = checks.count("n", n)
+    if isinstance(rngs, np.random.Generator) or not isinstance(rngs, (list, tuple)):
+        raise ValueError("rngs must be a list of numpy.random.Generator, one per trial "
+                         f"(planner.model.rng.trial_rngs), got {type(rngs).__name__}")
+    if len(rngs) == 0:
+        raise ValueError("rngs must hold one generator per trial (got none)")
+    rngs = [checks.generator(f"rngs[{k}]", g) for k, g in enumerate(rngs)]
+    if grid is not None and not isinstance(grid, PolarGrid):
+        raise ValueError(f"grid must be a PolarGrid or None, got {type(grid).__name__}")
+    checks.flag("record", record)
+    checks.flag("stop_when_settled", stop_when_settled)
+    if safety_filter is not None:
+        checks.flag("safety_filter", safety_filter)
+    if slots is not None:
+        arr = checks.finite_array("slots", slots, (3,))
+        if arr.shape != (len(rngs), n, 3) and not (len(rngs) == 1 and arr.shape == (n, 3)):
+            raise ValueError(f"slots must have shape ({len(rngs)}, {n}, 3) (one slot per UAV "
+                             f"of each of the {len(rngs)} trials), got {arr.shape}")
+        per_trial = arr.reshape(-1, n, 3)
+        if np.any(per_trial[..., 2] < scenario.ground_clearance):
+            raise ValueError(f"slots: a slot lies below ground_clearance "
+                             f"({scenario.ground_clearance} m; lowest z "
+                             f"{float(per_trial[..., 2].min()):.6g} m)")
+        sep = 2 * scenario.safety_radius
+        for b, trial in enumerate(per_trial):
+            if b and np.array_equal(trial, per_trial[b - 1]):
+                continue
+            checks.separated_points(f"slots[{b}]" if len(per_trial) > 1 else "slots", trial,
+                                    sep)
+        slots = np.asarray(slots) if isinstance(slots, np.ndarray) else arr
+    return n, rngs, slots
 
 
 def _step(state: SwarmState, law_state, tally: SafetyTally, kin: audit.KinematicTally,
@@ -117,20 +159,27 @@ def run(scenario: Scenario, n: int, rngs: list[np.random.Generator], *,
         (:mod:`planner.executor.limiter`); default: the law's own default
         (:attr:`BoundLaw.safety_default`)
     """
-    n = checks.count("n", n)
-    if len(rngs) == 0:
-        raise ValueError("rngs must hold one generator per trial (got none)")
-    rngs = [checks.generator(f"rngs[{k}]", g) for k, g in enumerate(rngs)]
+    n, rngs, slots = _checked_inputs(scenario, n, rngs, slots=slots, grid=grid,
+                                     record=record, stop_when_settled=stop_when_settled,
+                                     safety_filter=safety_filter)
     batch = len(rngs)
     bound = bind_law(HybridLaw() if law is None else law, scenario)
     rules = DeployRules.of(scenario, grid)
     steps_total = _horizon_steps(scenario, horizon_s)
+    from planner.resources import check_run
+
+    check_run(batch, n, steps_total, record=record, force=True,  # memory only: a CLI caps work
+              trials_option="len(rngs) =", n_option="n =")
 
     wall0, cpu0 = time.perf_counter(), time.process_time()
     if starts is None:
         pos = np.stack([scenario.sample_starts(n, g) for g in rngs])
     else:
-        pos = checks.finite_array("starts", starts, (n, 3)).reshape(batch, n, 3).copy()
+        pos = checks.finite_array("starts", starts, (n, 3))
+        if pos.size != batch * n * 3:
+            raise ValueError(f"starts must have shape ({batch}, {n}, 3) (one start per UAV of "
+                             f"each of the {batch} trials), got {pos.shape}")
+        pos = pos.reshape(batch, n, 3).copy()
         if np.any(pos[..., 2] < scenario.ground_clearance):
             raise ValueError(f"starts: a UAV starts below ground_clearance "
                              f"({scenario.ground_clearance} m; lowest z "

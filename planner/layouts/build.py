@@ -39,7 +39,18 @@ def build_layout(scenario: Scenario, method: Method | str, n: int, *, sigma: flo
     planner.layouts.nlp.NlpFailure
         IPOPT found no feasible layout (carries the solver status).
     """
+    if not isinstance(scenario, Scenario):
+        raise ValueError(f"scenario must be a Scenario, got {type(scenario).__name__}")
     method = checks.choice("method", method, Method)
+    n = checks.count("n", n)
+    sigma = checks.sigma("sigma", sigma, scenario.safety_radius)
+    seed = checks.seed("seed", seed)
+    if budget is not None:
+        from planner.layouts.search import SearchBudget
+
+        if not isinstance(budget, SearchBudget):
+            raise ValueError(f"budget must be a SearchBudget or None, got "
+                             f"{type(budget).__name__}")
     if method is Method.HEX:
         return hex_layout(scenario, n)
     if method is Method.GRID:
@@ -57,7 +68,25 @@ def build_layout(scenario: Scenario, method: Method | str, n: int, *, sigma: flo
     notes = []
     if np.min(res.slots @ g - h) < 1e-6:
         notes.append(f"the minimum altitude {scenario.min_altitude} m binds")
+    floor = _floor_distance(scenario)
+    if floor > 3 * sigma:
+        from planner.model.geometry import capture_prob
+
+        notes.append(f"the minimum altitude {scenario.min_altitude} m keeps every slot at "
+                     f"least {floor:.3g} m from T1 in the plane (over 3 sigma = "
+                     f"{3 * sigma:g} m): capture probability "
+                     f"{capture_prob(res.slots, r, sigma):.3g}")
     if res.status.startswith("seed:"):
         notes.append(f"no IPOPT solve improved on the {res.status[5:]} layout, returned as is")
     return Layout(method, res.slots, scenario.to_world(res.slots), status=res.status,
                   iterations=res.iterations, solve_s=res.solve_s, notes=tuple(notes))
+
+
+def _floor_distance(scenario: Scenario) -> float:
+    """In-plane distance [m] from ``T1`` to the nearest point at ``min_altitude`` (0 when
+    ``T1`` itself is admissible)."""
+    g, h = altitude_halfplane(scenario)
+    norm = float(np.linalg.norm(g))
+    if h <= 0:
+        return 0.0
+    return h / norm if norm > 0 else float("inf")

@@ -61,6 +61,10 @@ class PolarGrid:
         return pts[order]
 
 
+#: Largest lattice window :func:`hex_points` generates (its doubling search stops there).
+_MAX_HEX_POINTS = 20_000_000
+
+
 def hex_points(count: int, spacing: float, *, keep=None) -> np.ndarray:
     """The ``count`` points of the hexagonal lattice of ``spacing`` nearest the origin.
 
@@ -68,8 +72,16 @@ def hex_points(count: int, spacing: float, *, keep=None) -> np.ndarray:
     one point at the origin; queue-ordered. ``keep`` (callable ``(M, 2) -> (M,) bool``)
     removes points before the nearest are taken.
     """
+    count = checks.count("count", count)
+    spacing = checks.positive("spacing", spacing)
     m = int(math.ceil(math.sqrt(count))) + 3
     while True:
+        if (2 * m + 1) ** 2 > _MAX_HEX_POINTS:
+            raise ValueError(
+                f"the hexagonal lattice of spacing {spacing:g} m has fewer than {count} "
+                f"admissible points within {spacing * m * math.sqrt(3) / 4:.6g} m of T1 (the "
+                f"search window is capped at {_MAX_HEX_POINTS:.0e} lattice points): raise "
+                "safety_radius, lower min_altitude or n")
         i, j = np.meshgrid(np.arange(-m, m + 1), np.arange(-m, m + 1), indexing="ij")
         pts = np.stack([spacing * (i + 0.5 * j), spacing * (math.sqrt(3) / 2) * j],
                        axis=-1).reshape(-1, 2)

@@ -24,7 +24,19 @@ __all__ = [
     "generator",
     "seed",
     "choice",
+    "flag",
+    "sigma",
+    "SIGMA_MIN_RATIO",
+    "SIGMA_MAX_RATIO",
+    "separated_points",
 ]
+
+#: ``sigma / R_s`` below this: one disk at ``T1`` holds almost all the crossing-point mass and
+#: the capture objective's series (planner.layouts.series) loses its accuracy.
+SIGMA_MIN_RATIO = 0.04
+#: ``sigma / R_s`` above this: no layout captures more than ``N R_s^2 / (2 sigma^2)``
+#: (< 5e-7 N), the capture objective is numerically flat and its optimum drifts arbitrarily far.
+SIGMA_MAX_RATIO = 1000.0
 
 
 def _is_int(value) -> bool:
@@ -118,3 +130,50 @@ def choice(name: str, value, enum_type):
     except ValueError:
         names = ", ".join(str(m.value) for m in enum_type)
         raise ValueError(f"{name} must be one of {names}; got {value!r}") from None
+
+
+def flag(name: str, value) -> bool:
+    """A ``bool`` (numpy's included); ``0``, ``1``, ``'yes'`` and ``None`` are not flags."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"{name} must be True or False, got {value!r}")
+    return bool(value)
+
+
+def sigma(name: str, value, safety_radius: float) -> float:
+    """The crossing-point spread ``sigma`` [m], in ``[SIGMA_MIN_RATIO, SIGMA_MAX_RATIO] R_s``.
+
+    Below the range a single disk at ``T1`` already holds almost all the mass (and the
+    capture series is inaccurate); above it every layout's capture probability is below
+    ``N R_s^2 / (2 sigma^2)``, so the capture objective is flat and says nothing.
+    """
+    v = positive(name, value)
+    low, high = SIGMA_MIN_RATIO * safety_radius, SIGMA_MAX_RATIO * safety_radius
+    if v < low:
+        raise ValueError(f"{name} must be >= {SIGMA_MIN_RATIO:g} R_s = {low:g} m, got {value!r}: "
+                         "a single disk at T1 then holds almost all the crossing points")
+    if v > high:
+        raise ValueError(f"{name} must be <= {SIGMA_MAX_RATIO:g} R_s = {high:g} m, got "
+                         f"{value!r}: every layout then captures almost nothing and the "
+                         "capture objective is flat")
+    return v
+
+
+def separated_points(name: str, points, min_distance: float, *,
+                     rel_tol: float = 1e-6) -> np.ndarray:
+    """``points`` ``(m, d)`` no two of which are closer than ``min_distance (1 - rel_tol)``
+    (a k-d tree, ``O(m log m)``, no ``m x m`` matrix); ``ValueError`` naming ``name`` and the
+    closest pair otherwise."""
+    from scipy.spatial import cKDTree
+
+    pts = np.asarray(points, dtype=float)
+    if len(pts) < 2 or min_distance <= 0:
+        return pts
+    limit = min_distance * (1 - rel_tol)
+    pairs = cKDTree(pts).query_pairs(limit, output_type="ndarray")
+    if len(pairs):
+        d = np.linalg.norm(pts[pairs[:, 0]] - pts[pairs[:, 1]], axis=1)
+        k = int(np.argmin(d))
+        i, j = (int(x) for x in pairs[k])
+        raise ValueError(f"{name}: points {i} and {j} are {d[k]:.6g} m apart, closer than "
+                         f"{min_distance:g} m (slots must be at least 2 R_s apart)")
+    return pts

@@ -18,6 +18,7 @@ float64, SI units (m, s, m/s).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import asdict, dataclass
 from functools import cached_property
@@ -103,10 +104,48 @@ class Scenario:
             raise ValueError(
                 f"intercept_distance ({self.intercept_distance} m) must be smaller than the "
                 f"track length |p_start - p_end| = {length:.3f} m: the threat starts within d_i")
+        if self.p_start[2] < 0.0:
+            raise ValueError(f"p_start z must be >= 0 (the threat starts above the ground "
+                             f"z = 0), got {self.p_start[2]}")
+        if self.p_end[2] < 0.0:
+            raise ValueError(f"p_end z must be >= 0 (the protected asset is on or above the "
+                             f"ground z = 0), got {self.p_end[2]}")
+        if self.dt > _DT_MAX:
+            raise ValueError(f"dt must be <= {_DT_MAX:g} s, got {self.dt!r}: the limiter's "
+                             "per-step bounds (a_max dt, braking corridors) assume a short "
+                             "control step")
+        t_arrive = (length - self.intercept_distance) / self.threat_speed
+        if self.dt >= t_arrive:
+            raise ValueError(f"dt ({self.dt} s) must be shorter than the threat's time to the "
+                             f"plane t_arrive = {t_arrive:.6g} s (no step would be simulated)")
+        self._check_min_altitude(length)
         if np.any(np.asarray(self.start_low) > np.asarray(self.start_high)):
             raise ValueError("start_low must be <= start_high component-wise")
         if self.collide_distance > self.safe_distance:
             raise ValueError("collide_distance must be <= safe_distance")
+
+    def _check_min_altitude(self, length: float) -> None:
+        """``min_altitude`` must be reachable near ``T1`` on the intercept plane.
+
+        The plane through ``T1`` with normal ``n`` (the track's direction) rises at most
+        ``sqrt(1 - n_z^2)`` metres per metre in the plane, so the lowest admissible point
+        ``z >= min_altitude`` lies ``(min_altitude - T1_z) / sqrt(1 - n_z^2)`` from ``T1``.
+        That point must be within ``intercept_distance`` of ``T1`` (T1's own distance from the
+        asset): farther, no barrier stands across the threat's path near ``T1`` (and a layout
+        search would chase it arbitrarily far).
+        """
+        n = (np.asarray(self.p_end) - np.asarray(self.p_start)) / length
+        t1z = self.p_end[2] - self.intercept_distance * n[2]
+        rise = math.sqrt(max(0.0, 1.0 - n[2] ** 2))  # |(u_x[2], u_y[2])|
+        highest = t1z + self.intercept_distance * rise
+        if self.min_altitude > highest + 1e-9:
+            where = (f"the lowest admissible point of the intercept plane is "
+                     f"{(self.min_altitude - t1z) / rise:.6g} m from T1" if rise > 1e-12 else
+                     "the intercept plane is horizontal")
+            raise ValueError(
+                f"min_altitude {self.min_altitude:g} m is unreachable: {where} (T1 at z = "
+                f"{t1z:.6g} m), farther than intercept_distance = {self.intercept_distance:g} m; "
+                f"the highest min_altitude for this track is {highest:.6g} m")
 
     # ----------------------------------------------------------------- geometry
     @cached_property
@@ -246,6 +285,32 @@ class Scenario:
         """A copy with ``changes`` (validated like the constructor)."""
         return dataclasses.replace(self, **changes)
 
+
+#: Longest control step [s] the limiter's per-step bounds are meant for.
+_DT_MAX = 1.0
+
+_FIELDS = tuple(f.name for f in dataclasses.fields(Scenario))
+_dataclass_init = Scenario.__init__
+
+
+@functools.wraps(_dataclass_init)
+def _checked_init(self, *args, **kwargs):
+    """The dataclass ``__init__``, with an unknown or doubled field a ``ValueError`` naming it
+    (not a ``TypeError``)."""
+    if len(args) > len(_FIELDS):
+        raise ValueError(f"Scenario takes at most {len(_FIELDS)} fields, got {len(args)} "
+                         "positional values")
+    unknown = sorted(set(kwargs) - set(_FIELDS))
+    if unknown:
+        raise ValueError(f"unknown scenario field {unknown[0]!r} (fields: "
+                         f"{', '.join(_FIELDS)})")
+    twice = sorted(set(_FIELDS[:len(args)]) & set(kwargs))
+    if twice:
+        raise ValueError(f"scenario field {twice[0]!r} given twice")
+    _dataclass_init(self, *args, **kwargs)
+
+
+Scenario.__init__ = _checked_init
 
 #: Keys :meth:`Scenario.to_dict` adds to the fields.
 _DERIVED = frozenset({"t1", "normal", "u_x", "u_y", "t_arrive", "arrive_steps"})

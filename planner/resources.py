@@ -1,0 +1,196 @@
+"""Resource guards: what a run will cost, checked before it starts (issue 10, item 2).
+
+The batched executor (:func:`planner.executor.engine.run`) keeps, per trial, a few arrays over
+the UAV pairs (the start-conflict count, the Gram-matrix pair sums, the safety filter's pair
+lists), so its peak memory grows with ``batch * n^2`` and its work with
+``batch * n^2 * steps`` (*pair-steps*). Measured with ``tracemalloc`` on the hybrid, the
+baselines and planned flight (batch 1..20, n 50..800, 20..504 steps), the executor's own
+arrays peak at 103..152 bytes per ``batch * n^2`` (about 105 at n >= 400, up to 152 for
+planned flight at n = 100) on top of a process of about 100 MB (interpreter, numpy, scipy:
+``ru_maxrss`` 147 MB after a run at n = 800). The model below rounds up:
+
+    peak bytes ~= 100 MB + 160 B * batch * n^2 + 2 kB * batch * n
+                  (+ 24 B * batch * n * (steps + 1) with record=True, the trajectory)
+
+and the measured speed was 2e6 .. 6e6 pair-steps per second on one loaded core.
+
+- :func:`available_bytes` — memory this process may still use: ``MemAvailable`` of
+  ``/proc/meminfo`` (``os.sysconf`` elsewhere), lowered to a cgroup limit if one is set.
+- :func:`check_run` — refuses (``ValueError``) a run whose peak does not fit, saying what
+  would fit; with ``force=False`` also a run above :data:`MAX_PAIR_STEPS` pair-steps or
+  :data:`MAX_STEPS` steps (the CLIs' ``--force`` lifts these two caps, never the memory one).
+
+Trials are independent (each has its own generator, and a batch's results for a trial do not
+depend on the other trials), so a run that does not fit can be split over trials with no
+change of any number: run the chunks with ``trial_rngs(seed, n, size, start=k)``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+
+from planner.model import checks
+
+__all__ = ["BASE_BYTES", "PAIR_BYTES", "UAV_BYTES", "TRAJECTORY_BYTES", "MAX_PAIR_STEPS",
+           "MAX_STEPS", "RunCost", "run_cost", "available_bytes", "check_run", "max_trials",
+           "format_bytes", "MAX_LAYOUT_N", "MAX_NLP_N", "check_layout_size"]
+
+BASE_BYTES = 100e6  #: [B] the process before any array (interpreter, numpy, scipy)
+PAIR_BYTES = 160.0  #: [B] per UAV pair per trial (measured 103..152)
+UAV_BYTES = 2048.0  #: [B] per UAV per trial (state, masks, law state)
+TRAJECTORY_BYTES = 24.0  #: [B] per UAV per trial per recorded step (x, y, z float64)
+#: Work cap [pair-steps] of a run without ``--force``: at the measured 2e6 .. 6e6 pair-steps
+#: per second, 30 .. 80 minutes.
+MAX_PAIR_STEPS = 1e10
+#: Step cap without ``--force`` (about 1 ms of per-step overhead each: ~20 minutes).
+MAX_STEPS = 1_000_000
+#: Largest layout the planner builds without ``--force`` (lattice methods and bounds: the
+#: rest-to-rest makespan bound is an ``n x n`` assignment problem).
+MAX_LAYOUT_N = 2000
+#: Largest ``compact`` / ``capture`` NLP without ``--force`` (IPOPT time grows faster than
+#: ``n^3``; ``n = 1000`` runs for many minutes).
+MAX_NLP_N = 200
+
+
+@dataclass(frozen=True)
+class RunCost:
+    """Estimated cost of one executor run."""
+
+    batch: int
+    n: int
+    steps: int
+    peak_bytes: float  #: [B]
+    pair_steps: float  #: [-] batch * max(n^2, n) * steps
+
+
+def run_cost(batch: int, n: int, steps: int, *, record: bool = False) -> RunCost:
+    """The memory and work model of the module docstring for ``batch`` trials of ``n`` UAVs
+    over ``steps`` steps."""
+    batch = checks.count("batch", batch)
+    n = checks.count("n", n)
+    steps = checks.count("steps", steps, minimum=0)
+    peak = BASE_BYTES + PAIR_BYTES * batch * n * n + UAV_BYTES * batch * n
+    if record:
+        peak += TRAJECTORY_BYTES * batch * n * (steps + 1)
+    return RunCost(batch, n, steps, float(peak), float(batch) * max(n * n, n) * steps)
+
+
+def _meminfo_available() -> float | None:
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return float(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        return None
+    return None
+
+
+def _cgroup_free() -> float | None:
+    for limit, usage in (("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory.current"),
+                         ("/sys/fs/cgroup/memory/memory.limit_in_bytes",
+                          "/sys/fs/cgroup/memory/memory.usage_in_bytes")):
+        try:
+            with open(limit) as fh:
+                text = fh.read().strip()
+            if text == "max":
+                return None
+            with open(usage) as fh:
+                used = float(fh.read().strip())
+            lim = float(text)
+            if lim >= 2**60:  # cgroup v1's "no limit"
+                return None
+            return max(lim - used, 0.0)
+        except (OSError, ValueError):
+            continue
+    return None
+
+
+def available_bytes() -> float:
+    """Memory [B] this process may still allocate: ``MemAvailable`` (or ``os.sysconf``'s
+    available pages), lowered to the free part of a cgroup limit; ``inf`` if unknown."""
+    free = _meminfo_available()
+    if free is None:
+        try:
+            free = float(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+        except (ValueError, OSError, AttributeError):
+            free = math.inf
+    group = _cgroup_free()
+    return min(free, group) if group is not None else free
+
+
+def format_bytes(b: float) -> str:
+    for unit, size in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6)):
+        if b >= size:
+            return f"{b / size:.3g} {unit}"
+    return f"{b / 1e3:.3g} kB"
+
+
+def max_trials(n: int, steps: int, free: float, *, record: bool = False) -> int:
+    """Largest batch of ``n``-UAV trials whose estimated peak fits in ``free`` bytes."""
+    one = run_cost(1, n, steps, record=record)
+    per_trial = one.peak_bytes - BASE_BYTES
+    return max(int((free - BASE_BYTES) // per_trial), 0)
+
+
+def check_run(batch: int, n: int, steps: int, *, record: bool = False, force: bool = False,
+              trials_option: str = "trials", n_option: str = "n",
+              free: float | None = None) -> RunCost:
+    """Refuse a run that would not fit or (without ``force``) would run too long.
+
+    Raises
+    ------
+    ValueError
+        One line: the estimate, the machine's free memory and the largest batch that fits
+        (memory); or the estimated pair-steps against :data:`MAX_PAIR_STEPS` and what fits
+        (work, lifted by ``force``).
+    """
+    cost = run_cost(batch, n, steps, record=record)
+    free = available_bytes() if free is None else free
+    if cost.peak_bytes > free:
+        fit = max_trials(n, steps, free, record=record)
+        advice = (f"at most {trials_option} {fit}, or simulate in chunks of trials"
+                  if fit >= 1 else f"lower {n_option.removesuffix(' =')}"
+                  + (" or drop the recording" if record else ""))
+        raise ValueError(
+            f"{trials_option} {batch} at {n_option} {n} needs ~{format_bytes(cost.peak_bytes)} "
+            f"(model: 100 MB + 160 B x trials x n^2"
+            + (" + the trajectory" if record else "") + f"); this machine has "
+            f"{format_bytes(free)} free: {advice}")
+    if not force and cost.steps > MAX_STEPS:
+        raise ValueError(f"the run has {cost.steps} steps, over the cap of {MAX_STEPS} "
+                         "(shorten the horizon or raise dt; --force runs it anyway)")
+    if not force and cost.pair_steps > MAX_PAIR_STEPS:
+        fit = int(MAX_PAIR_STEPS // (max(n * n, n) * max(steps, 1)))
+        raise ValueError(
+            f"{trials_option} {batch} at {n_option} {n} over {steps} steps is "
+            f"~{cost.pair_steps:.2g} UAV-pair-steps, over the cap of {MAX_PAIR_STEPS:.0e} "
+            f"(~30-80 min at 2e6-6e6 pair-steps/s): at most {trials_option} {max(fit, 0)} "
+            "here, or give --force")
+    return cost
+
+
+def check_layout_size(n: int, methods, *, force: bool = False, option: str = "--n") -> None:
+    """Refuse (without ``force``) a layout size the planner would take too long for:
+    ``n > MAX_NLP_N`` for ``compact``/``capture``, ``n > MAX_LAYOUT_N`` for any method; and,
+    even with ``force``, an ``n`` whose ``n x n`` assignment problem does not fit in memory."""
+    n = checks.count("n", n)
+    names = [getattr(m, "value", m) for m in methods]
+    need = 100e6 + 64.0 * n * n  # a few n x n float64 matrices (assignment, bounds)
+    free = available_bytes()
+    if need > free:
+        raise ValueError(f"{option} {n} needs ~{format_bytes(need)} for its n x n assignment "
+                         f"problems; this machine has {format_bytes(free)} free: at most "
+                         f"{option} {int(math.sqrt(max(free - 100e6, 0) / 64))}")
+    if force:
+        return
+    nlp = [m for m in names if m in ("compact", "capture")]
+    if nlp and n > MAX_NLP_N:
+        raise ValueError(f"{option} {n}: the {'/'.join(nlp)} NLP is capped at n = {MAX_NLP_N} "
+                         "(IPOPT time grows faster than n^3; n = 1000 runs for many minutes): "
+                         "give a smaller n, other methods, or --force")
+    if n > MAX_LAYOUT_N:
+        raise ValueError(f"{option} {n} is over the planner's cap of {MAX_LAYOUT_N} "
+                         "(layouts, bounds and n x n assignments): give a smaller n or --force")
