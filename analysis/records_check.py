@@ -5,17 +5,16 @@ For every ``n`` and seed it runs ``planner.layouts.nlp.solve_compact`` with the 
 stream of the seed (``planner.model.rng.layout_rng``) and the default count-based budget (or
 the one given), and compares the enclosing ratio ``R / r`` with the record of
 :mod:`planner.layouts.records`. It prints per ``n`` the worst ratio over the seeds, the
-record, the worst relative gap, the time per solve and the IPOPT starts, and exits with 1
-if any gap exceeds ``--tol``.
+record, the worst relative gap, the time per solve and the IPOPT starts (``--rows``: also
+every cell), and exits with 1 if any gap exceeds ``--tol``.
 """
 
 from __future__ import annotations
 
-import json
-import sys
 import time
 
-from planner.cli import Parser, nonnegative_int, output_path, positive_int, run_main
+from planner.cli import (Parser, emit, nonnegative_int, output_path, positive_float,
+                         positive_int, run_main)
 
 __all__ = ["main", "check_records"]
 
@@ -67,6 +66,18 @@ def format_summary(summary: list[dict], tol: float) -> str:
     return "\n".join(lines)
 
 
+def format_rows(rows: list[dict], tol: float) -> str:
+    """One line per ``(n, seed)``: gap, wall time, IPOPT starts and hops."""
+    head = (f"{'n':>3s} {'seed':>4s} {'ratio':>12s} {'gap':>10s} {'time s':>7s} "
+            f"{'starts':>6s} {'hops':>5s}")
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        flag = "" if r["gap"] <= tol else "  MISSED"
+        lines.append(f"{r['n']:3d} {r['seed']:4d} {r['ratio']:12.8f} {r['gap']:10.2e} "
+                     f"{r['time_s']:7.1f} {r['starts']:6d} {r['hops']:5d}{flag}")
+    return "\n".join(lines)
+
+
 def _range(text: str) -> range:
     """``a:b`` (Python half-open) or a single integer."""
     import argparse
@@ -87,15 +98,18 @@ def _range(text: str) -> range:
 
 def _parser() -> Parser:
     p = Parser(prog="python -m analysis.records_check",
-               description=__doc__.split("\n\n")[0].split("— ", 1)[-1])
+               description="Does the default compact search reach the best-known "
+                           "circles-in-a-circle packings (docs/model.md §8.3, §8.5)?")
     p.add_argument("--min-n", type=positive_int, default=1, help="smallest n")
     p.add_argument("--max-n", type=positive_int, default=50, help="largest n (records: <= 50)")
-    p.add_argument("--seeds", type=_range, default=range(0, 5), metavar="A:B",
-                   help="root seeds, half-open range (default 0:5)")
+    p.add_argument("--seeds", type=_range, default="0:5", metavar="A:B",
+                   help="root seeds, a half-open range a:b")
     p.add_argument("--hops", type=nonnegative_int, default=None,
-                   help="basin hops per solve (default: the budget's default for n)")
-    p.add_argument("--tol", type=float, default=1e-4, help="largest relative gap that passes")
+                   help="basin hops per chain (None: the default budget's for n)")
+    p.add_argument("--tol", type=positive_float, default=1e-4,
+                   help="largest relative gap that passes")
     p.add_argument("--json", metavar="PATH", help="write rows and summary as JSON ('-' = stdout)")
+    p.add_argument("--rows", action="store_true", help="also print one line per (n, seed)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
 
@@ -108,10 +122,12 @@ def _main(args) -> int:
     from planner.layouts.records import RECORDS
 
     output_path("--json", args.json)
-    ns = [n for n in range(args.min_n, args.max_n + 1)]
+    if args.min_n > args.max_n:
+        raise ValueError(f"--min-n {args.min_n} must be <= --max-n {args.max_n}")
+    ns = list(range(args.min_n, args.max_n + 1))
     missing = [n for n in ns if n not in RECORDS]
-    if not ns or missing:
-        raise ValueError(f"--min-n/--max-n: no record for n = {missing or 'any'}")
+    if missing:
+        raise ValueError(f"--max-n: no record for n = {missing} (the table covers 1 .. 50)")
     from planner.layouts.nlp import SearchBudget
 
     budget = SearchBudget(hops=args.hops)
@@ -122,17 +138,10 @@ def _main(args) -> int:
     worst = max(summary, key=lambda r: r["gap"])
     doc = {"seeds": list(args.seeds), "tol": args.tol, "hops": args.hops, "total_s": total,
            "worst_gap": worst["gap"], "worst_n": worst["n"], "summary": summary, "rows": rows}
-    if args.json == "-":
-        json.dump(doc, sys.stdout, indent=1)
-        print()
-    else:
-        print(format_summary(summary, args.tol))
-        print(f"\nworst gap {worst['gap']:.2e} at n = {worst['n']}; "
-              f"total {total:.0f} s for {len(rows)} solves")
-        if args.json:
-            from planner.io import write_json
-
-            write_json(args.json, doc)
+    emit(args.json, doc, lambda: (format_rows(rows, args.tol) + "\n\n" if args.rows else "")
+         + format_summary(summary, args.tol)
+         + f"\n\nworst gap {worst['gap']:.2e} at n = {worst['n']}; "
+           f"total {total:.0f} s for {len(rows)} solves")
     return 0 if all(r["gap"] <= args.tol for r in summary) else 1
 
 

@@ -17,16 +17,15 @@ from planner.bounds.makespan import (arrival_steps_screen, makespan_min, makespa
 from planner.bounds.rest import (TIE_TOLERANCE_M, covered_distance_from_rest,
                                  min_arrival_steps_from_rest, min_arrival_time_from_rest,
                                  rest_to_rest_time)
+# best-known container radius / circle radius for n equal circles in a circle (n = 1 .. 50,
+# 61, 91, 100; E. Specht's Packomania, cited and cross-checked in planner.layouts.records)
+from planner.layouts.records import RECORDS
 from planner.model.geometry import capture_prob, enclosing_radius, union_area
 from planner.model.scenario import Scenario
 
 DYN = dict(dt=0.1, v_max=15.0, a_max=10.0)  # the scenario defaults (docs/model.md §3)
 TOL = 0.1  # [m] arrive_tol (docs/model.md §4)
 ODD = dict(dt=0.05, v_max=7.3, a_max=3.1)  # v_max / (a_max dt) not an integer
-
-# Best known container radius / circle radius for n equal circles in a circle (n = 1 .. 50,
-# 61, 91, 100; E. Specht's Packomania, cited and cross-checked in planner.layouts.records).
-from planner.layouts.records import RECORDS  # noqa: E402
 
 
 # ------------------------------------------------------------------------------ helpers

@@ -27,8 +27,8 @@ from planner.model.scenario import Scenario
 R_S = 2.0  # [m] safety radius of the tests (the scenario default)
 #: sizes whose record the default budget must reach in this file (analysis.records_check
 #: covers every n <= 50 at seeds 0-4)
-RECORD_NS = [2, 3, 4, 5, 6, 7, 8, 10, 12, 13, 15, 19, 20, 25, 30, 31, 37]
-SMALL = SearchBudget(hops=8)  # a quick search where the test is not about quality
+RECORD_NS = [2, 3, 4, 5, 6, 7, 8, 10, 12, 13, 15, 19, 20, 31]
+SMALL = SearchBudget(starts=1, hops=8)  # a quick search where the test is not about quality
 
 
 def _check_layout(res: NlpResult, n: int, r: float, halfplane=None) -> None:
@@ -105,9 +105,9 @@ class _CpuLoad:
 
 
 def test_compact_is_bit_identical_under_cpu_load():
-    a = solve_compact(14, R_S, rng=layout_rng(3, 14))
+    a = solve_compact(10, R_S, rng=layout_rng(3, 10))  # the default budget
     with _CpuLoad():
-        b = solve_compact(14, R_S, rng=layout_rng(3, 14))
+        b = solve_compact(10, R_S, rng=layout_rng(3, 10))
     assert np.array_equal(a.slots, b.slots)
     assert (a.objective, a.starts, a.hops, a.iterations) == \
         (b.objective, b.starts, b.hops, b.iterations)
@@ -145,6 +145,15 @@ def test_search_ends_on_counts():
     assert res.hops == 0 and res.starts == 1
 
 
+def test_refine_chains_go_on_from_the_best():
+    budget = SearchBudget(starts=1, hops=6)
+    plain = solve_compact(12, R_S, rng=layout_rng(0, 12), budget=budget)
+    more = solve_compact(12, R_S, rng=layout_rng(0, 12),
+                         budget=dataclasses.replace(budget, refine=2))
+    assert more.hops == 3 * 6 and more.starts >= plain.starts + 2  # one solve from the best
+    assert more.objective <= plain.objective  # the first chain is the same, then only gains
+
+
 def test_time_cap_is_an_explicit_opt_in():
     assert SearchBudget().time_cap_s is None
     # a cap that has passed before the first hop ends the search after one start
@@ -164,7 +173,7 @@ def test_capture_not_below_hex_at_n20_sigma2():
     """Regression: with a wall-clock budget IPOPT stopped at Maximum_Iterations_Exceeded and
     capture reported 0.8062 against hex 0.9072."""
     sc = Scenario()
-    lay = build_layout(sc, "capture", 20, sigma=2.0, seed=0)
+    lay = build_layout(sc, "capture", 20, sigma=2.0, seed=0, budget=SMALL)
     hex_lay = build_layout(sc, "hex", 20)
     hex_value = capture_prob(hex_lay.slots_plane, sc.safety_radius, 2.0)
     assert hex_value == pytest.approx(0.9072, abs=1e-4)
@@ -175,8 +184,8 @@ def test_capture_not_below_hex_at_n20_sigma2():
 def test_capture_not_below_hex_or_compact(n, sigma):
     sc = Scenario()
     hp = altitude_halfplane(sc)
-    cap = solve_capture(n, R_S, sigma, rng=layout_rng(0, n), halfplane=hp, budget=SMALL)
     comp = solve_compact(n, R_S, rng=layout_rng(0, n), halfplane=hp, budget=SMALL)
+    cap = solve_capture(n, R_S, sigma, rng=layout_rng(0, n), halfplane=hp, budget=SMALL)
     _check_layout(cap, n, R_S, hp)
     assert cap.objective == capture_prob(cap.slots, R_S, sigma)
     assert cap.objective >= _hex_capture(n, sigma, sc) - 1e-12
@@ -186,8 +195,8 @@ def test_capture_not_below_hex_or_compact(n, sigma):
 
 
 def test_capture_improves_on_compact_where_they_differ():
-    cap = solve_capture(12, R_S, 5.0, rng=layout_rng(0, 12), budget=SMALL)
     comp = solve_compact(12, R_S, rng=layout_rng(0, 12), budget=SMALL)
+    cap = solve_capture(12, R_S, 5.0, rng=layout_rng(0, 12), budget=SMALL)
     assert cap.objective > capture_prob(comp.slots, R_S, 5.0) + 1e-4
     assert cap.success
 
@@ -224,9 +233,9 @@ def test_capture_stays_near_t1_when_the_ground_binds():
     """Regression: with the ground constraint binding (n = 45), the interior-point barrier
     once pushed the whole capture layout into the flat far field (capture ~ 0)."""
     hp = altitude_halfplane(Scenario())
-    budget = SearchBudget(hops=2)
-    cap = solve_capture(45, R_S, 5.0, rng=layout_rng(0, 45), halfplane=hp, budget=budget)
+    budget = SearchBudget(starts=1, hops=2)
     comp = solve_compact(45, R_S, rng=layout_rng(0, 45), halfplane=hp, budget=budget)
+    cap = solve_capture(45, R_S, 5.0, rng=layout_rng(0, 45), halfplane=hp, budget=budget)
     _check_layout(cap, 45, R_S, hp)
     assert cap.objective >= capture_prob(comp.slots, R_S, 5.0)
     assert np.linalg.norm(cap.slots, axis=1).max() < 2 * np.linalg.norm(comp.slots, axis=1).max()
@@ -374,6 +383,7 @@ def test_bad_input_raises_value_error_naming_parameter(kwargs, name):
 @pytest.mark.parametrize("kwargs, name", [
     (dict(starts=-1), "starts"), (dict(starts=1.5), "starts"), (dict(hops=-2), "hops"),
     (dict(hops=True), "hops"), (dict(patience=0), "patience"), (dict(patience=2.0), "patience"),
+    (dict(refine=-1), "refine"), (dict(refine=0.5), "refine"),
     (dict(max_ipopt_iter=0), "max_ipopt_iter"), (dict(max_ipopt_iter="9"), "max_ipopt_iter"),
     (dict(time_cap_s=0.0), "time_cap_s"), (dict(time_cap_s=-1.0), "time_cap_s"),
     (dict(time_cap_s=math.nan), "time_cap_s"), (dict(time_cap_s="5"), "time_cap_s"),
@@ -390,6 +400,10 @@ def test_budget_is_frozen_and_resolves_per_size():
     small, large = b.resolve("compact", 10), b.resolve("compact", 40)
     assert large.hops > small.hops and small.patience is not None
     assert SearchBudget(hops=5, patience=2).resolve("capture", 40).hops == 5
+    # above 45 disks: more chains, more patience, and chains from the best (issue 8)
+    assert (b.resolve("compact", 45).refine, b.resolve("compact", 46).refine) == (0, 2)
+    assert b.resolve("compact", 46).starts > b.resolve("compact", 45).starts
+    assert SearchBudget(refine=0).resolve("compact", 49).refine == 0
 
 
 @pytest.mark.parametrize("sigma", [0.0, -1.0, math.nan, math.inf, "wide"])

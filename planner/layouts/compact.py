@@ -12,7 +12,9 @@ Search (docs/model.md §8.3, §8.5): relaxation-screened basin hopping in ``star
 1. Seeds -- hexagonal patches, concentric rings and shells (:mod:`planner.layouts.seeds`)
    -- are relaxed by the penalty method in a container of the density guess and ranked by
    their radius once made feasible; chain ``k`` starts with an IPOPT solve from the
-   ``k``-th best (further chains from fresh random shells).
+   ``k``-th best (further chains from fresh random shells). Then ``refine`` chains (two
+   above 45 disks by default) each start from the best layout of all chains so far: above
+   45 the chains from the seeds often all stall in a basin a few 1e-5 above the record.
 2. Each basin hop perturbs a layout -- moves one or two outermost disks into the largest
    holes, moves one to three disks anywhere, or jitters every disk by up to
    ``0.1 .. 0.8 r``, with equal odds -- and relaxes it in a container just inside the
@@ -80,8 +82,9 @@ def compact_search(n: int, hp, rng: np.random.Generator, counts: Counts,
                    clock: Clock) -> Best:
     """Relaxation-screened basin hopping for the compact NLP (module docstring), ``r = 1``:
     ``counts.starts`` chains, each from the next-best relaxed seed layout (then fresh
-    shells), each of at most ``counts.hops`` hops and ended by ``counts.patience`` idle
-    hops; the returned record is the best of all chains and counts all their work."""
+    shells), then ``counts.refine`` chains, each from the best layout of all chains before
+    it; each chain of at most ``counts.hops`` hops and ended by ``counts.patience`` idle
+    hops. The returned record is the best of all chains and counts all their work."""
     best = Best()
     # the container of the density guess, moved out past the ground line when it cuts it
     guess = density_radius(n)
@@ -99,6 +102,10 @@ def compact_search(n: int, hp, rng: np.random.Generator, counts: Counts,
             start = polish(relax(shift_into(shell_seed(n, min(outer, n - 1), guess, rng), hp),
                                  guess, hp), hp)
         _chain(n, hp, start, guess, best, counts, clock, rng)
+    for _ in range(counts.refine):  # go on from the best of all chains so far
+        if best.pts is None or clock.expired():
+            break
+        _chain(n, hp, best.pts, guess, best, counts, clock, rng)
     return best
 
 

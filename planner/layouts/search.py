@@ -31,27 +31,33 @@ from planner.layouts.problems import CONVERGED, Nlp
 from planner.layouts.seeds import polish, shift_into, violation
 from planner.model import checks
 
-__all__ = ["SearchBudget", "Counts", "NlpResult", "NlpFailure", "Clock", "Best",
-           "run_ipopt", "basin_hopping", "common_inputs", "result", "trivial"]
+__all__ = ["SEARCH_VERSION", "SearchBudget", "Counts", "NlpResult", "NlpFailure", "Clock",
+           "Best", "run_ipopt", "basin_hopping", "common_inputs", "result", "trivial"]
 
+#: Bump when the search or its default budget changes: the same seed and ``SearchBudget``
+#: then give other slots, so layouts cached under the old version must be recomputed.
+SEARCH_VERSION = 2
 FEAS_TOL = 1e-6  # [r] largest violation of an IPOPT solution that is still polished and kept
 IMPROVE_REL = 1e-7  # [-] relative gain that counts as an improvement (IPOPT is good to ~1e-9)
 
 
-def _compact_default(n: int) -> tuple[int, int, int]:
-    """Default ``(starts, hops, patience)`` of the compact search: chains, hops per chain
-    and idle hops that end a chain, growing with ``n`` (the number of basins does) so
-    that every ``n <= 50`` reaches its best-known packing at seeds 0-4
-    (``python -m analysis.records_check``; docs/model.md §8.5)."""
-    patience = 20 + 2 * n
-    starts = 1 if n < 12 else 2 if n <= 30 else 3 if n <= 40 else 4 if n <= 50 else 5
-    return starts, 3 * patience, patience
+def _compact_default(n: int) -> tuple[int, int, int, int]:
+    """Default ``(starts, hops, patience, refine)`` of the compact search: chains, hops per
+    chain, idle hops that end a chain and chains from the best layout after them, growing
+    with ``n`` (the number of basins does) so that every ``n <= 50`` reaches its best-known
+    packing at seeds 0-4 (``python -m analysis.records_check``; docs/model.md §8.5).
+
+    Above 45 the chains from the seeds often all end in a basin a few 1e-5 above the
+    record (n = 49: 4e-5); chains that go on from the best of them reach it."""
+    patience = 20 + 2 * n if n <= 45 else 3 * n
+    starts = 1 if n < 12 else 2 if n <= 30 else 3 if n <= 40 else 4 if n <= 45 else 8
+    return starts, 3 * patience, patience, 0 if n <= 45 else 2
 
 
-def _capture_default(n: int) -> tuple[int, int, int]:
-    """Default ``(starts, hops, patience)`` of the capture search (a hop is an IPOPT
-    solve); its compact seed uses the compact defaults."""
-    return 4, 10 + n // 2, 8
+def _capture_default(n: int) -> tuple[int, int, int, int]:
+    """Default ``(starts, hops, patience, refine)`` of the capture search (a hop is an
+    IPOPT solve, ``refine`` is unused); its compact seed uses the compact defaults."""
+    return 4, 10 + n // 2, 8, 0
 
 
 @dataclass(frozen=True)
@@ -62,6 +68,7 @@ class Counts:
     hops: int  # [-] basin hops (compact: per chain)
     patience: int | None  # [-] idle hops in a row that end a chain, None: never
     max_ipopt_iter: int  # [-] iterations of one IPOPT solve
+    refine: int = 0  # [-] compact: chains from the best layout, after the ``starts`` chains
 
 
 @dataclass(frozen=True)
@@ -70,8 +77,10 @@ class SearchBudget:
 
     ``None`` means the method's default for the size ``n`` (:meth:`resolve`):
 
-    - compact: ``patience = 20 + 2 n``, ``hops = 3 patience`` per chain, ``starts`` (chains)
-      1 for ``n < 12``, 2 up to 30, 3 up to 40, 4 up to 50, then 5;
+    - compact: ``patience = 20 + 2 n`` (``3 n`` above 45), ``hops = 3 patience`` per chain,
+      ``starts`` (chains) 1 for ``n < 12``, 2 up to 30, 3 up to 40, 4 up to 45, then 8;
+      ``refine`` (chains that go on from the best layout of all chains before them, each
+      of the same ``hops`` and ``patience``) 0 up to 45, then 2;
     - capture: ``starts = 4``, ``hops = 10 + n // 2``, ``patience = 8``.
 
     The capture search first runs the whole compact search with the same budget: its
@@ -83,9 +92,10 @@ class SearchBudget:
     patience: int | None = None  # [-] hops in a row without a new record that end a chain
     max_ipopt_iter: int = 200  # [-] iterations of one IPOPT solve
     time_cap_s: float | None = None  # [s] opt-in wall-clock cap; None: none. Load-dependent!
+    refine: int | None = None  # [-] compact: chains from the best layout after ``starts``
 
     def __post_init__(self) -> None:
-        for name in ("starts", "hops"):
+        for name in ("starts", "hops", "refine"):
             if getattr(self, name) is not None:
                 checks.count(name, getattr(self, name), minimum=0)
         if self.patience is not None:
@@ -96,12 +106,13 @@ class SearchBudget:
 
     def resolve(self, method: str, n: int) -> Counts:
         """The counts for ``method`` (``"compact"`` or ``"capture"``) and ``n`` slots."""
-        starts, hops, patience = (_compact_default if method == "compact"
-                                  else _capture_default)(n)
+        starts, hops, patience, refine = (_compact_default if method == "compact"
+                                          else _capture_default)(n)
         return Counts(starts if self.starts is None else self.starts,
                       hops if self.hops is None else self.hops,
                       patience if self.patience is None else self.patience,
-                      self.max_ipopt_iter)
+                      self.max_ipopt_iter,
+                      refine if self.refine is None else self.refine)
 
 
 @dataclass(frozen=True)
