@@ -141,6 +141,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=nonnegative_int, default=0, help="experiment seed")
     add_scenario_option(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--force", action="store_true",
+                   help="run even when the estimated work is over the cap (memory is always "
+                        "checked)")
     return p
 
 
@@ -435,6 +438,25 @@ def _write_tables(cfg: _Config, comp, md_head: str) -> list[Path]:
                          suffix=".csv")]
 
 
+def _check_resources(cfg, force: bool) -> None:
+    """Refuse, before any work, a sweep whose chunks would not fit in memory or whose total
+    work is over the cap (:mod:`planner.resources`), naming ``--sizes`` and ``--trials``."""
+    from planner.resources import MAX_PAIR_STEPS, check_layout_size, check_run
+
+    steps = cfg.scenario.arrive_steps
+    planned = [a.layout_method for a in cfg.algorithms if a.planned]
+    if planned:
+        check_layout_size(max(cfg.sizes), planned, force=force, option="--sizes")
+    for n in cfg.sizes:  # one chunk of at most 50 trials is simulated at a time
+        check_run(min(cfg.trials, 50), n, steps, force=True, trials_option="--trials",
+                  n_option="--sizes n =")
+    work = len(cfg.algorithms) * cfg.trials * steps * sum(n * n for n in cfg.sizes)
+    if not force and work > MAX_PAIR_STEPS:
+        raise ValueError(f"--trials {cfg.trials} over --sizes {','.join(map(str, cfg.sizes))} "
+                         f"is ~{work:.2g} UAV-pair-steps, over the cap of {MAX_PAIR_STEPS:.0e}: "
+                         "fewer trials or smaller sizes, or give --force")
+
+
 def _main(args, state: dict) -> int:
     import sys
 
@@ -443,6 +465,7 @@ def _main(args, state: dict) -> int:
     out = output_path("--out", args.out, directory=True)
     cfg = _Config(args.trials, args.sizes, args.algorithms, out, args.seed,
                   not args.no_progress, scenario_from(args))
+    _check_resources(cfg, args.force)
     workers = default_workers()
     t0 = time.perf_counter()
     results = run_experiment(cfg.algorithms, cfg.sizes, cfg.trials, cfg.seed, out_dir=cfg.out,

@@ -46,7 +46,8 @@ def run_main(parser: argparse.ArgumentParser, body: Callable[[argparse.Namespace
     """Parse ``argv`` and run ``body(args)`` under the convention of this module.
 
     ``ValueError`` (and its subclasses, e.g. an infeasible layout) raised by ``body`` is bad
-    input: its message is printed as one ``error:`` line and 2 returned.
+    input: its message is printed as one ``error:`` line and 2 returned. A write failure or
+    running out of memory is one line and 1; Ctrl-C is one line and 130.
     """
     try:
         args = parser.parse_args(argv)
@@ -68,6 +69,10 @@ def run_main(parser: argparse.ArgumentParser, body: Callable[[argparse.Namespace
         print("error: out of memory (the run did not fit in this machine's memory; "
               "lower --n or --trials)", file=sys.stderr)
         return 1
+    except KeyboardInterrupt as exc:  # Ctrl-C: one line and status 130, not a traceback
+        print(str(exc) if str(exc) else "interrupted: nothing was written; rerun the same "
+              "command to start again", file=sys.stderr)
+        return 130
 
 
 def _one_line(exc: BaseException) -> str:

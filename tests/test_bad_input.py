@@ -717,3 +717,17 @@ def test_sigma_is_accepted_iff_within_its_stated_ratio_of_r_s(sigma, r):
         assert "sigma" in str(exc) and "R_s" in str(exc)
     else:
         assert checks.SIGMA_MIN_RATIO <= ratio <= checks.SIGMA_MAX_RATIO
+
+
+@pytest.mark.parametrize("argv, option", [
+    (["--trials", "1000000000"], "--trials"),
+    (["--sizes", "1000000000"], "--sizes"),
+    (["--sizes", "2000"], "--sizes"),
+])
+def test_table1_refuses_a_sweep_that_cannot_fit_before_any_work(argv, option, tmp_path, capsys):
+    from analysis import table1
+
+    assert table1.main(argv + ["--out", str(tmp_path / "t1")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("error:") and option in err
+    assert not (tmp_path / "t1" / "parts").exists()  # refused before any chunk

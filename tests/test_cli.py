@@ -212,3 +212,14 @@ def test_saved_trajectory_reloads_with_the_run(tmp_path, capsys):
         np.testing.assert_array_equal(z["hover_step"], result.hover_step)
     doc = json.loads((tmp_path / "r.json").read_text())
     assert doc["metrics"]["max_threat_speed_mps"]["defined"] <= 2
+
+
+def test_ctrl_c_is_one_line_and_status_130(capsys):
+    from planner.cli import Parser, run_main
+
+    def body(args):
+        raise KeyboardInterrupt
+
+    assert run_main(Parser(prog="x"), body, []) == 130
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("interrupted") and "Traceback" not in err

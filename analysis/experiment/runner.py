@@ -151,7 +151,7 @@ def simulate_chunk(algorithm: Algorithm | str, scenario: Scenario, n: int, seed:
                         np.zeros(len(rngs)))
     if slots is None:
         slots, _ = layout_slots(algorithm, scenario, n, seed)
-    result, assign_s = fly_plan(scenario, slots, rngs, law=law, record=record,
+    result, assign_s = fly_plan(scenario, slots, rngs, law=law, record=record, n=n,
                                 horizon_s=horizon_s)
     return ChunkRun(result, assign_s)
 
