@@ -152,10 +152,11 @@ def plot(rows: list[dict], scenario, path) -> None:
         for alg in dict.fromkeys(r["algorithm"] for r in rows):
             cell = [r for r in rows if r["box"] == box and r["algorithm"] == alg]
             if cell:
-                ax.plot([r["n"] for r in cell], [r["min_pair_m"] for r in cell], "o-",
-                        label=f"{alg} (collisions {sum(r['collisions'] for r in cell)})")
-        ax.axhline(scenario.safe_distance, color="k", ls="--", lw=1, label="d_safe")
-        ax.axhline(scenario.collide_distance, color="r", ls=":", lw=1, label="d_collide")
+                ax.plot([r["n"] for r in cell], [r["min_pair_m"] for r in cell], "o-", zorder=3,
+                        ms=4, label=f"{alg} (collisions {sum(r['collisions'] for r in cell)})")
+        ax.axhline(scenario.safe_distance, color="k", ls="--", lw=1, label="d_safe", zorder=1)
+        ax.axhline(scenario.collide_distance, color="r", ls=":", lw=1, label="d_collide",
+                   zorder=1)
         ax.set_title(f"start box: {box}")
         ax.set_xlabel("swarm size N")
         ax.set_ylim(0, None)
