@@ -108,7 +108,8 @@ How each column is measured (docs/model.md §6, state at t_arrive, the threat re
 - Violations / Collisions: onsets of a pair closer than d_safe = 2 m / d_collide = 0.5 m,
   continuous time (closest approach along each step's straight segments), summed over the run.
 - Planned rows (not in the paper): every UAV is given a slot of the layout up front
-  (assignment: minimum sum of squared distances) and flies to it with the hybrid law.
+  (assignment: minimum sum of squared distances) and tracks the straight-line CAPT reference
+  to it (tracking law, behind the safety filter).
 - Hybrid (no filter): the same hybrid law, flown without the certified safety filter.
 - Barrier table: Full barrier = when the last UAV of a trial started hovering (mean over the
   trials where all N did, whose share is the next column); Deployed / Cov. at arrival = UAVs
