@@ -1,91 +1,277 @@
-"""``python -m analysis.bench`` — executor speed: time per trial and steps per second.
+"""``python -m analysis.bench`` — executor speed from N = 15 to 10 000 UAVs (issue 11).
 
-Each case runs the hybrid law over a fixed number of steps (no early stop) on the paper's
-scenario, behind the safety filter and without it, and reports the best of ``--repeat`` runs.
-The vectorisation gain is the per-trial time of a batch against the single-trial run of the
-same ``n`` in the same process; the filter cost is the filtered time over the unfiltered time
-of the same case in the same process.
+Each case runs the hybrid law for a fixed number of steps (no early stop), behind the safety
+filter and without it, and keeps the best of ``--repeat`` runs. Up to N = 25 the engagement
+is the paper's; above, the scaled engagement: the start box's edges times ``(N / 25)^(1/3)``
+(the paper's density, 25 UAVs in 100 x 100 x 50 m), threat, plane and disk radius unchanged.
+Cases whose full horizon would be more than ``max_pair_work`` UAV-pair-steps simulate fewer
+steps and are extrapolated to the full horizon (marked in the table).
+
+Reported per case: seconds per trial over the full horizon; cost per UAV-step; the mean
+number of neighbours within ``R_sense`` of a UAV at the start (KD-tree) and the cost per
+UAV-step divided by it; the filter cost (filtered over unfiltered time, same process); the
+vectorisation gain (per-trial time of a batch over the batch-1 run of the same N). Over the
+batch-1 cases: the growth exponent, the least-squares slope of log time per trial against
+log N. And the ratio against the same step written as plain Python loops over UAVs and pairs
+(:mod:`analysis.loop_reference`), timed in the same run on a few trials of N = 15 and set
+against the batch of 50 at N = 15.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import time
 
-from planner.cli import (Parser, add_scenario_option, emit, output_path, positive_int,
-                         run_main, scenario_from)
+from planner.cli import (Parser, add_scenario_option, emit, output_path,
+                         positive_int, run_main, scenario_from)
 
-__all__ = ["main", "bench"]
+__all__ = ["main", "bench", "CASES", "scaled_engagement", "growth_exponent", "loop_ratio",
+           "format_report"]
 
-CASES = ((1, 15), (50, 15), (50, 25), (1, 25), (1, 100), (1, 1000))
+#: ``(batch, n)`` of every case, in the order they run.
+CASES = ((1, 15), (50, 15), (1, 25), (50, 25), (1, 100), (1, 1000), (1, 10000))
+#: UAVs of the paper's engagement: the scaled engagement is the paper's box up to here.
+REFERENCE_N = 25
+#: Most UAV-pair-steps a case simulates; beyond, it runs fewer steps and extrapolates.
+MAX_PAIR_WORK = 2e8
+#: Fewest steps a case simulates.
+MIN_STEPS = 10
+#: Trials and most steps of the plain-Python loop timing (N = 15, paper's engagement).
+LOOP_TRIALS, LOOP_STEPS, LOOP_N = 3, 504, 15
+#: Trials (of the case's first batch) whose starts give the mean neighbour count.
+NEIGHBOUR_TRIALS = 10
+#: Most repeats: each is every case twice (filtered and not).
+MAX_REPEAT = 50
 
 
-def bench(cases=CASES, *, repeat: int = 3, max_pair_work: float = 2e8, scenario=None,
-          progress: bool = False) -> list[dict]:
-    """Time each ``(batch, n)``; large cases simulate fewer steps (``batch n^2 steps`` capped at
-    ``max_pair_work``) and extrapolate to the full horizon (504 steps in the paper's
-    scenario)."""
-    from tqdm.auto import tqdm
+def scaled_engagement(scenario, n: int):
+    """The engagement of ``n`` UAVs: ``scenario`` itself up to :data:`REFERENCE_N`, above
+    its start box with every edge times ``(n / 25)^(1/3)`` about the box's x, y centre and
+    lowest z (:meth:`Scenario.scaled` where it exists, the same rule otherwise)."""
+    if n <= REFERENCE_N:
+        return scenario
+    scaled = getattr(type(scenario), "scaled", None)
+    if scaled is not None:
+        return scaled(n, scenario, reference_n=REFERENCE_N)
+    f = (n / REFERENCE_N) ** (1.0 / 3.0)
+    lo, hi = scenario.start_low, scenario.start_high
+    cx, cy = 0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])
+    ex, ey, ez = ((h - l) * f for l, h in zip(lo, hi))
+    return scenario.replace(start_low=(cx - 0.5 * ex, cy - 0.5 * ey, lo[2]),
+                            start_high=(cx + 0.5 * ex, cy + 0.5 * ey, lo[2] + ez))
+
+
+def growth_exponent(rows: list[dict]) -> float | None:
+    """Least-squares slope of ``log s_per_trial_full`` against ``log n`` over the batch-1 rows
+    that ran (None with fewer than two distinct ``n``)."""
+    pts = [(math.log(r["n"]), math.log(r["s_per_trial_full"])) for r in rows
+           if r.get("batch") == 1 and r.get("s_per_trial_full")]
+    if len({x for x, _ in pts}) < 2:
+        return None
+    mx = sum(x for x, _ in pts) / len(pts)
+    my = sum(y for _, y in pts) / len(pts)
+    return (sum((x - mx) * (y - my) for x, y in pts)
+            / sum((x - mx) ** 2 for x, _ in pts))
+
+
+def mean_neighbours(points, radius: float) -> float:
+    """Mean number of other points within ``radius`` of a point of ``points`` ``(n, 3)``."""
+    from scipy.spatial import cKDTree
+
+    n = len(points)
+    if n < 2:
+        return 0.0
+    return 2.0 * len(cKDTree(points).query_pairs(radius, output_type="ndarray")) / n
+
+
+def _engine_options() -> dict:
+    """``pairs='auto'`` where the executor has sparse pair lists, else nothing (dense)."""
+    import inspect
 
     from planner.executor.engine import run
+
+    return {"pairs": "auto"} if "pairs" in inspect.signature(run).parameters else {}
+
+
+def _case_steps(batch: int, n: int, full: int, max_pair_work: float) -> int:
+    return int(min(full, max(MIN_STEPS, max_pair_work // (batch * n * n))))
+
+
+def _time_case(sc, batch, n, steps, repeat, options) -> dict:
+    from planner.executor.engine import run
+    from planner.model.rng import trial_rngs
+
+    best = {True: math.inf, False: math.inf}
+    for r in range(repeat):
+        for filtered in (True, False):
+            rngs = trial_rngs(r, n, batch)
+            t0 = time.perf_counter()
+            run(sc, n, rngs, horizon_s=steps * sc.dt, stop_when_settled=False,
+                safety_filter=filtered, **options)
+            best[filtered] = min(best[filtered], time.perf_counter() - t0)
+    return best
+
+
+def bench(cases=CASES, *, repeat: int = 3, max_pair_work: float = MAX_PAIR_WORK,
+          scenario=None, progress: bool = False, max_n: int | None = None,
+          loop: bool = True) -> dict:
+    """Time every case of ``cases`` with ``n <= max_n`` and, with ``loop``, the plain-Python
+    loop; returns the report (rows, growth exponent, loop timing and ratio)."""
+    from tqdm.auto import tqdm
+
     from planner.model.rng import trial_rngs
     from planner.model.scenario import Scenario
+    from planner.resources import check_run
 
-    sc = scenario or Scenario()
-    full = sc.arrive_steps
+    base = scenario or Scenario()
+    options = _engine_options()
+    todo = [c for c in cases if max_n is None or c[1] <= max_n]
     rows = []
-    for batch, n in tqdm(cases, desc="bench", unit="case", disable=not progress):
-        steps = int(min(full, max(10, max_pair_work // (batch * n * n))))
-        best = {True: float("inf"), False: float("inf")}
-        for r in range(repeat):
-            for filtered in (True, False):
-                t0 = time.perf_counter()
-                run(sc, n, trial_rngs(r, n, batch), horizon_s=steps * sc.dt,
-                    stop_when_settled=False, safety_filter=filtered)
-                best[filtered] = min(best[filtered], time.perf_counter() - t0)
-        rows.append({"batch": batch, "n": n, "steps": steps, "wall_s": best[True],
-                     "steps_per_s": steps / best[True],
-                     "s_per_trial_full": best[True] / steps * full / batch,
-                     "filter_cost": best[True] / best[False]})
-    single = {row["n"]: row["s_per_trial_full"] for row in rows if row["batch"] == 1}
-    for row in rows:
-        ref = single.get(row["n"])
-        row["gain_vs_batch1"] = (ref / row["s_per_trial_full"] if ref and row["batch"] > 1
-                                 else None)
-    return rows
-
-
-def format_rows(rows: list[dict], full_steps: int = 504) -> str:
-    head = (f"{'batch':>5s} {'n':>5s} {'steps':>5s} {'wall s':>8s} {'steps/s':>9s} "
-            f"{f's/trial ({full_steps} steps)':>20s} {'gain vs batch 1':>16s} "
-            f"{'filter cost':>12s}")
-    lines = [head, "-" * len(head)]
+    bar = tqdm(total=len(todo) + bool(loop), desc="bench", unit="case", disable=not progress)
+    for batch, n in todo:
+        bar.set_postfix_str(f"batch {batch}, n {n}")
+        sc = scaled_engagement(base, n)
+        full = sc.arrive_steps
+        steps = _case_steps(batch, n, full, max_pair_work)
+        row = {"batch": batch, "n": n, "engagement": "paper" if sc is base else "scaled",
+               "start_low": list(sc.start_low), "start_high": list(sc.start_high),
+               "full_steps": full, "steps": steps, "extrapolated": steps < full}
+        try:  # memory guard: the run's own estimate against this machine's free memory now
+            check_run(batch, n, steps, force=True, trials_option="batch", n_option="n")
+        except ValueError as exc:
+            row["skipped"] = " ".join(str(exc).split())
+            rows.append(row)
+            bar.update()
+            continue
+        best = _time_case(sc, batch, n, steps, repeat, options)
+        per_trial = best[True] / steps * full / batch
+        some = trial_rngs(0, n, min(batch, NEIGHBOUR_TRIALS))
+        nbr = sum(mean_neighbours(sc.sample_starts(n, g), sc.sensing_radius)
+                  for g in some) / len(some)
+        per_uav_step = per_trial / (n * full)
+        row.update(wall_s=best[True], steps_per_s=steps / best[True],
+                   s_per_trial_full=per_trial, s_per_uav_step=per_uav_step,
+                   neighbours=nbr, s_per_uav_step_per_neighbour=(per_uav_step / nbr
+                                                                 if nbr else None),
+                   filter_cost=best[True] / best[False])
+        rows.append(row)
+        bar.update()
+    single = {r["n"]: r["s_per_trial_full"] for r in rows
+              if r["batch"] == 1 and "s_per_trial_full" in r}
     for r in rows:
-        gain = f"{r['gain_vs_batch1']:.1f}x" if r["gain_vs_batch1"] else "—"
-        lines.append(f"{r['batch']:5d} {r['n']:5d} {r['steps']:5d} {r['wall_s']:8.3f} "
-                     f"{r['steps_per_s']:9.1f} {r['s_per_trial_full']:20.4f} {gain:>16s} "
-                     f"{r['filter_cost']:11.2f}x")
-    return "\n".join(lines)
+        ref = single.get(r["n"])
+        r["gain_vs_batch1"] = (ref / r["s_per_trial_full"]
+                               if ref and r["batch"] > 1 and "s_per_trial_full" in r else None)
+    report = {"engine_options": options, "rows": rows, "growth_exponent": growth_exponent(rows),
+              "loop": None}
+    if loop:
+        bar.set_postfix_str(f"plain-Python loop, n {LOOP_N}")
+        report["loop"] = loop_ratio(rows, _time_loop(base, repeat))
+        bar.update()
+    bar.close()
+    return report
+
+
+def _time_loop(sc, repeat: int) -> dict:
+    """Best of ``repeat`` timings of :data:`LOOP_TRIALS` trials of the plain-Python loop at
+    N = 15 (hybrid, filter on, no early stop), extrapolated per trial to the full horizon."""
+    from analysis.loop_reference import run_loop
+    from planner.model.rng import trial_rngs
+
+    full = sc.arrive_steps
+    steps = min(full, LOOP_STEPS)
+    best = math.inf
+    for r in range(repeat):
+        rngs = trial_rngs(r, LOOP_N, LOOP_TRIALS)
+        t0 = time.perf_counter()
+        for g in rngs:
+            run_loop(sc, LOOP_N, g, steps=steps)
+        best = min(best, time.perf_counter() - t0)
+    return {"n": LOOP_N, "trials": LOOP_TRIALS, "steps": steps, "full_steps": full,
+            "wall_s": best, "s_per_trial_full": best / LOOP_TRIALS / steps * full}
+
+
+def loop_ratio(rows: list[dict], loop: dict) -> dict:
+    """``loop`` with ``ratio``: its per-trial time over the batch of 50 at its N (None if that
+    case did not run)."""
+    ref = next((r for r in rows if r["n"] == loop["n"] and r["batch"] == 50
+                and "s_per_trial_full" in r), None)
+    return dict(loop, ratio=loop["s_per_trial_full"] / ref["s_per_trial_full"] if ref else None,
+                against={"batch": 50, "n": loop["n"]})
+
+
+def _fmt_time(s: float) -> str:
+    return f"{s:.3g}" if s < 100 else f"{s:.0f}"
+
+
+def format_report(report: dict) -> str:
+    """The report as a text table with the exponent and the loop ratio under it."""
+    rows = report["rows"]
+    full = rows[0]["full_steps"] if rows else 504
+    head = (f"{'batch':>5s} {'n':>6s} {'engagement':>10s} {'steps':>6s} "
+            f"{f's/trial ({full} st)':>17s} {'us/UAV-step':>12s} {'nbrs':>6s} "
+            f"{'us/UAV-st/nbr':>14s} {'gain vs b1':>10s} {'filter':>7s}")
+    lines = [head, "-" * len(head)]
+    notes = []
+    for r in rows:
+        if "skipped" in r:
+            lines.append(f"{r['batch']:5d} {r['n']:6d}  skipped: {r['skipped']}")
+            continue
+        mark = "*" if r["extrapolated"] else " "
+        gain = f"{r['gain_vs_batch1']:.1f}x" if r["gain_vs_batch1"] else "-"
+        per_nbr = (f"{r['s_per_uav_step_per_neighbour'] * 1e6:14.3f}"
+                   if r["s_per_uav_step_per_neighbour"] else f"{'-':>14s}")
+        lines.append(f"{r['batch']:5d} {r['n']:6d} {r['engagement']:>10s} {r['steps']:6d} "
+                     f"{_fmt_time(r['s_per_trial_full']) + mark:>17s} "
+                     f"{r['s_per_uav_step'] * 1e6:12.2f} {r['neighbours']:6.1f} {per_nbr} "
+                     f"{gain:>10s} {r['filter_cost']:6.2f}x")
+    if any(r.get("extrapolated") for r in rows):
+        notes.append(f"* simulated for 'steps' steps and extrapolated to {full}")
+    if report.get("growth_exponent") is not None:
+        ns = [r["n"] for r in rows if r["batch"] == 1 and "s_per_trial_full" in r]
+        notes.append(f"growth exponent (s/trial ~ n^k, batch 1, n = "
+                     f"{', '.join(map(str, ns))}): k = {report['growth_exponent']:.2f}")
+    lp = report.get("loop")
+    if lp:
+        ext = (f", extrapolated from {lp['steps']} steps" if lp["steps"] < lp["full_steps"]
+               else "")
+        ratio = f"{lp['ratio']:.1f}x" if lp["ratio"] else "- (no batch-50 case ran)"
+        notes.append(f"plain-Python loop (analysis.loop_reference), n = {lp['n']}: "
+                     f"{lp['s_per_trial_full']:.3g} s per trial ({lp['trials']} trials{ext}); "
+                     f"batch 50 per trial is {ratio} faster")
+    opts = report.get("engine_options") or {}
+    notes.append("engine: " + (", ".join(f"{k}={v!r}" for k, v in opts.items()) or
+                               "dense pair arrays"))
+    return "\n".join(lines + [""] + notes)
 
 
 def _parser() -> Parser:
     p = Parser(prog="python -m analysis.bench", description=__doc__.split("\n\n")[0])
     p.add_argument("--repeat", type=_repeat, default=3,
                    help=f"runs per case, best kept (1 .. {MAX_REPEAT})")
+    p.add_argument("--max-n", type=_max_n, default=1000, metavar="N",
+                   help=f"skip the cases with more than N UAVs (>= {LOOP_N}; the cases are "
+                        f"n = {', '.join(sorted({str(n) for _, n in CASES}, key=int))})")
     add_scenario_option(p)
-    p.add_argument("--json", metavar="PATH", help="write the rows as JSON ('-' = stdout)")
+    p.add_argument("--json", metavar="PATH", help="write the report as JSON ('-' = stdout)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
-
-
-#: Most repeats: each is every case twice (filtered and not), about a minute.
-MAX_REPEAT = 50
 
 
 def _repeat(text: str) -> int:
     value = positive_int(text)
     if value > MAX_REPEAT:
         raise argparse.ArgumentTypeError(f"must be <= {MAX_REPEAT}, got {value}")
+    return value
+
+
+def _max_n(text: str) -> int:
+    value = positive_int(text)
+    if value < LOOP_N:
+        raise argparse.ArgumentTypeError(f"must be >= {LOOP_N} (the smallest case), "
+                                         f"got {value}")
     return value
 
 
@@ -96,13 +282,12 @@ def main(argv: list[str] | None = None) -> int:
 def _main(args) -> int:
     output_path("--json", args.json)
     sc = scenario_from(args)
-    from planner.resources import check_run
-
-    for batch, n in CASES:  # each case runs at most max_pair_work pair-steps: memory only
-        check_run(batch, n, sc.arrive_steps, force=True, trials_option="batch", n_option="n")
-    rows = bench(repeat=args.repeat, scenario=sc, progress=not args.no_progress)
-    doc = {"scenario": sc.to_dict(), "repeat": args.repeat, "rows": rows}
-    emit(args.json, doc, lambda: format_rows(rows, sc.arrive_steps))
+    report = bench(repeat=args.repeat, scenario=sc, progress=not args.no_progress,
+                   max_n=args.max_n)
+    doc = {"scenario": sc.to_dict(), "repeat": args.repeat, "max_n": args.max_n,
+           "load_average": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
+           **report}
+    emit(args.json, doc, lambda: format_report(report))
     return 0
 
 

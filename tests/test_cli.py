@@ -49,6 +49,8 @@ def test_help_loads_no_heavy_module(module):
     ("analysis.compare", ["--capture-sizes", "0"], "--capture-sizes"),
     ("analysis.compare", ["--seed", "-1"], "--seed"),
     ("analysis.bench", ["--repeat", "0"], "--repeat"),
+    ("analysis.bench", ["--max-n", "10"], "--max-n"),
+    ("analysis.bench", ["--max-n", "ten"], "--max-n"),
 ])
 def test_usage_error_is_one_line_naming_the_option(module, argv, option, capsys):
     assert CLIS[module].main(argv) == 2
