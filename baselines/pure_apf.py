@@ -53,6 +53,11 @@ class BoundPureAPF(BoundLaw):
     def d_floor(self) -> float:
         return self.law.fields.d_floor
 
+    @property
+    def pair_range(self) -> float:
+        """``R_sense``: the classical repulsion acts for ``d <= R``."""
+        return self.scenario.sensing_radius
+
     def desired_velocity(self, ctx: StepContext, state):
         fp = self.law.fields
         f = fields.attraction_classical(ctx.pos, ctx.target, fp.k_att)

@@ -26,8 +26,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from planner.executor.laws import BoundLaw, StepContext
+from planner.executor.neighbors import SparseGeometry
 from planner.model import checks
 from planner.model.scenario import Scenario
 
@@ -88,6 +90,11 @@ class BoundPSO(BoundLaw):
 
     law: PurePSO
 
+    @property
+    def pair_range(self) -> float:
+        """No pair forces (PSO has no repulsion)."""
+        return 0.0
+
     def init_state(self, pos, target) -> PSOState:
         return PSOState(pbest=pos.copy(), pbest_fitness=np.linalg.norm(pos - target, axis=-1),
                         judged_target=target.copy())
@@ -98,9 +105,13 @@ class BoundPSO(BoundLaw):
         better = changed | (fit < state.pbest_fitness)
         pbest = np.where(better[..., None], ctx.pos, state.pbest)
         pfit = np.where(better, fit, state.pbest_fitness)
-        # gbest_i: the pbest_j nearest UAV i's own target
-        d = np.linalg.norm(pbest[:, None, :, :] - ctx.target[:, :, None, :], axis=-1)
-        j = np.argmin(d, axis=-1)
+        # gbest_i: the pbest_j nearest UAV i's own target (a k-d tree per trial on the
+        # sparse path, no (n, n) array)
+        if isinstance(ctx.geom, SparseGeometry):
+            j = np.stack([cKDTree(pb).query(tg)[1] for pb, tg in zip(pbest, ctx.target)])
+        else:
+            d = np.linalg.norm(pbest[:, None, :, :] - ctx.target[:, :, None, :], axis=-1)
+            j = np.argmin(d, axis=-1)
         gbest = np.take_along_axis(pbest, j[..., None], axis=1)
         return fit, gbest, PSOState(pbest, pfit, ctx.target.copy())
 

@@ -27,6 +27,7 @@ from planner.executor import audit, deployment, limiter, safety
 from planner.executor.deployment import DeployRules, Move
 from planner.executor.fields import pair_geometry
 from planner.executor.laws import BoundLaw, HybridLaw, MotionLaw, StepContext, bind_law
+from planner.executor.neighbors import Neighbourhood
 from planner.executor.result import RunResult
 from planner.executor.safety import SafetyTally
 from planner.executor.state import Mode, Status, SwarmState
@@ -39,6 +40,8 @@ __all__ = ["Status", "Mode", "RunResult", "run", "EXECUTOR_VERSION"]
 #: Bump when a change of the executor changes any run's numbers (stored results then
 #: recompute: analysis.experiment.store puts it in every digest).
 EXECUTOR_VERSION = 2
+#: ``run(pairs="auto")`` takes the sparse path from this many UAVs per trial
+SPARSE_AUTO_N = 128
 _CHUNK = 64  # [steps] random draws are taken from each trial's stream this many steps at once
 
 
@@ -57,6 +60,17 @@ class _Uniforms:
             self._block = np.stack([g.random((_CHUNK, self._n, self._k)) for g in self._rngs],
                                    axis=1)
         return self._block[step % _CHUNK]
+
+
+def _sparse_mode(pairs, n: int, bound: BoundLaw) -> bool:
+    """Whether :func:`run` takes the sparse path (``pairs`` checked here)."""
+    if pairs not in ("auto", "dense", "sparse"):
+        raise ValueError(f"pairs must be 'auto', 'dense' or 'sparse', got {pairs!r}")
+    finite = bound.pair_range is not None
+    if pairs == "sparse" and not finite:
+        raise ValueError(f"pairs='sparse': the law {bound.name!r} does not state the range "
+                         "of its pair forces (BoundLaw.pair_range); use pairs='dense'")
+    return finite and (pairs == "sparse" or (pairs == "auto" and n >= SPARSE_AUTO_N))
 
 
 def _horizon_steps(scenario: Scenario, horizon_s) -> int:
@@ -110,22 +124,33 @@ def _checked_inputs(scenario, n, rngs, *, slots, grid, record, stop_when_settled
 
 def _step(state: SwarmState, law_state, tally: SafetyTally, kin: audit.KinematicTally,
           count: int, *, bound: BoundLaw, rules: DeployRules, tiebreak: np.ndarray,
-          uniforms: np.ndarray, reference, filtered: bool):
-    """One step: law, limiter, move, deployment stages, safety account."""
+          uniforms: np.ndarray, reference, filtered: bool, sparse: bool = False):
+    """One step: law, limiter, move, deployment stages, safety account (dense pair arrays,
+    or, with ``sparse``, the pair lists of :mod:`planner.executor.neighbors`)."""
     sc = bound.scenario
     hovering = state.hovering
-    geom = pair_geometry(state.pos, d_floor=bound.d_floor, tiebreak=tiebreak,
-                         distance=tally.distance)
+    hood = None
+    if sparse:
+        hood = Neighbourhood(state.pos)
+        geom = hood.geometry(bound.pair_range, receivers=~hovering, d_floor=bound.d_floor,
+                             tiebreak=tiebreak)
+    else:
+        geom = pair_geometry(state.pos, d_floor=bound.d_floor, tiebreak=tiebreak,
+                             distance=tally.distance)
     ctx = StepContext(pos=state.pos, vel=state.vel, target=state.target, hovering=hovering,
                       own_goal=state.status == Status.ASSIGNED, geom=geom, uniforms=uniforms,
                       time_s=(count - 1) * sc.dt, reference=reference)
     v_star, law_state = bound.desired_velocity(ctx, law_state)
     vel, braked = limiter.limit_velocity(state.pos, state.vel, v_star, hovering, sc,
                                          goal=state.target, own_goal=ctx.own_goal,
-                                         filtered=filtered, distance=tally.distance)
+                                         filtered=filtered, distance=tally.distance,
+                                         hood=hood)
     moved = state.replace(pos=state.pos + vel * sc.dt, vel=vel)
     new = deployment.advance(moved, Move(prev_pos=state.pos, count=count), rules)
-    tally = safety.tally_step(tally, state.pos, new.pos, sc)
+    if sparse:
+        tally = safety.tally_step_sparse(tally, state.pos, new.pos, sc, hood)
+    else:
+        tally = safety.tally_step(tally, state.pos, new.pos, sc)
     kin = audit.audit_step(kin, state.pos, new.pos, state.vel, new.vel, sc)
     return new, law_state, tally, kin, braked
 
@@ -135,7 +160,7 @@ def run(scenario: Scenario, n: int, rngs: list[np.random.Generator], *,
         starts: np.ndarray | None = None, grid: PolarGrid | None = None,
         horizon_s: float | None = None, record: bool = False,
         stop_when_settled: bool = True, reference=None,
-        safety_filter: bool | None = None) -> RunResult:
+        safety_filter: bool | None = None, pairs: str = "auto") -> RunResult:
     """Simulate ``len(rngs)`` independent trials of ``n`` UAVs.
 
     Parameters
@@ -158,12 +183,18 @@ def run(scenario: Scenario, n: int, rngs: list[np.random.Generator], *,
     safety_filter : bool, optional — fly behind the certified safety filter
         (:mod:`planner.executor.limiter`); default: the law's own default
         (:attr:`BoundLaw.safety_default`)
+    pairs : ``"dense"``, ``"sparse"`` or ``"auto"`` — pair interactions on ``(batch, n, n)``
+        arrays (the reference) or on per-trial k-d-tree pair lists
+        (:mod:`planner.executor.neighbors`; the same results, no ``(n, n)`` array); ``auto``
+        is sparse from ``n >=`` :data:`SPARSE_AUTO_N` for a law with a finite
+        :attr:`~planner.executor.laws.BoundLaw.pair_range`
     """
     n, rngs, slots = _checked_inputs(scenario, n, rngs, slots=slots, grid=grid,
                                      record=record, stop_when_settled=stop_when_settled,
                                      safety_filter=safety_filter)
     batch = len(rngs)
     bound = bind_law(HybridLaw() if law is None else law, scenario)
+    sparse = _sparse_mode(pairs, n, bound)
     rules = DeployRules.of(scenario, grid)
     steps_total = _horizon_steps(scenario, horizon_s)
     from planner.resources import check_run
@@ -187,10 +218,15 @@ def run(scenario: Scenario, n: int, rngs: list[np.random.Generator], *,
     tiebreak = np.stack([g.standard_normal((n, 3)) for g in rngs])
     state = deployment.initial_state(pos, rules, slots=slots)
     law_state = bound.init_state(state.pos, state.target)
-    tally = safety.start_tally(state.pos, scenario)
+    if sparse:
+        hood0 = Neighbourhood(state.pos)
+        tally = safety.start_tally_sparse(state.pos, scenario, hood0)
+        start_conflicts = safety.close_pairs(pos, scenario.start_separation, hood0)
+    else:
+        tally = safety.start_tally(state.pos, scenario)
+        start_conflicts = safety.close_pairs(pos, scenario.start_separation)
     kin = audit.start_audit(state.pos, scenario)
     filtered = bound.safety_default if safety_filter is None else bool(safety_filter)
-    start_conflicts = safety.close_pairs(pos, scenario.start_separation)
     brakes = np.zeros(batch, dtype=np.int64)
     draws = _Uniforms(rngs, n, bound.n_uniforms)
     traj = [state.pos] if record else None
@@ -202,7 +238,7 @@ def run(scenario: Scenario, n: int, rngs: list[np.random.Generator], *,
             break
         state, law_state, tally, kin, braked = _step(
             state, law_state, tally, kin, k + 1, bound=bound, rules=rules, tiebreak=tiebreak,
-            uniforms=draws.at(k), reference=reference, filtered=filtered)
+            uniforms=draws.at(k), reference=reference, filtered=filtered, sparse=sparse)
         brakes += braked
         if record:
             traj.append(state.pos)

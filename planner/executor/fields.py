@@ -2,7 +2,9 @@
 arrays.
 
 Shapes: positions ``(batch, n, 3)`` float [m]; pair arrays ``(batch, n, n)`` with the
-receiving UAV ``i`` on axis 1 and the source ``j`` on axis 2.
+receiving UAV ``i`` on axis 1 and the source ``j`` on axis 2 (:class:`PairGeometry`, the dense
+reference), or ``(P,)`` over a list of directed pairs
+(:class:`planner.executor.neighbors.SparseGeometry`); the field functions below take either.
 
 Classical (Khatib 1986) fields, used by the Pure APF baseline::
 
@@ -106,6 +108,15 @@ class PairGeometry:
     def nearest(self) -> np.ndarray:
         """Index of each UAV's nearest neighbour, ``(batch, n)`` int (itself when alone)."""
         return np.argmin(self.distance, axis=-1)
+
+    def receiver(self, x: np.ndarray) -> np.ndarray:
+        """The per-UAV ``x`` ``(batch, n)`` of each pair's receiver ``i``, ``(batch, n, n)``
+        (the sparse geometry of :mod:`planner.executor.neighbors` gives ``(P,)``)."""
+        return np.broadcast_to(x[:, :, None], self.distance.shape)
+
+    def source(self, x: np.ndarray) -> np.ndarray:
+        """The per-UAV ``x`` ``(batch, n)`` of each pair's source ``j``, ``(batch, n, n)``."""
+        return np.broadcast_to(x[:, None, :], self.distance.shape)
 
 
 def pair_distance(pos: np.ndarray) -> np.ndarray:

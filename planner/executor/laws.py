@@ -87,15 +87,15 @@ class FieldParams:
                            checks.choice("reachability", self.reachability, Reachability))
 
     def pair_gain_and_range(self, ctx: "StepContext", sensing_radius: float):
-        """Per-pair repulsion gain ``(batch, n, n)`` (or None) and range (float or array)."""
+        """Per-pair repulsion gain (or None) and range (float or per-pair array), shaped as
+        the pair arrays of ``ctx.geom`` (dense or sparse)."""
         if self.reachability is Reachability.GOAL_FADE:
             to_goal = np.linalg.norm(ctx.target - ctx.pos, axis=-1)
             fade = np.where(ctx.own_goal, np.minimum(1.0, to_goal / self.goal_fade_radius), 1.0)
-            return np.broadcast_to(fade[:, :, None], ctx.geom.distance.shape), sensing_radius
+            return ctx.geom.receiver(fade), sensing_radius
         if self.reachability is Reachability.HOVER_SHORT_RANGE:
-            rng = np.where(ctx.hovering[:, None, :], min(self.hover_range, sensing_radius),
-                           sensing_radius)
-            return None, np.broadcast_to(rng, ctx.geom.distance.shape)
+            rng = np.where(ctx.hovering, min(self.hover_range, sensing_radius), sensing_radius)
+            return None, ctx.geom.source(rng)
         return None, sensing_radius
 
 
@@ -111,8 +111,10 @@ class StepContext:
         UAVs that hold their slot (they do not move and act only as obstacles).
     own_goal : (batch, n) bool
         UAVs whose target is their own slot (not the shared ``T1``).
-    geom : fields.PairGeometry
-        Pairwise geometry of ``pos``.
+    geom : fields.PairGeometry or neighbors.SparseGeometry
+        Pairwise geometry of ``pos``: dense, or on the list of pairs within the law's
+        :attr:`BoundLaw.pair_range` whose receiver does not hover (a hovering UAV's ``v*``
+        is discarded by the limiter).
     uniforms : (batch, n, k) float
         This step's ``U(0, 1)`` draws from each trial's own stream (``k = law.n_uniforms``).
     time_s : float, s
@@ -127,7 +129,7 @@ class StepContext:
     target: np.ndarray
     hovering: np.ndarray
     own_goal: np.ndarray
-    geom: fields.PairGeometry
+    geom: Any
     uniforms: np.ndarray
     time_s: float = 0.0
     reference: Any = None
@@ -161,6 +163,14 @@ class BoundLaw:
     def d_floor(self) -> float:
         """[m] distance clamp of the pair geometry the law is given."""
         return DEFAULT_D_FLOOR
+
+    @property
+    def pair_range(self) -> float | None:
+        """[m] every pair force of the law vanishes beyond this distance (``0``: the law has
+        none), so a sparse pair list with this cutoff gives the dense result
+        (:mod:`planner.executor.neighbors`); ``None`` (the default): unknown, the law needs
+        the dense geometry."""
+        return None
 
     @property
     def safety_default(self) -> bool:
@@ -263,6 +273,11 @@ class BoundHybrid(BoundLaw):
     @property
     def d_floor(self) -> float:
         return self.law.fields.d_floor
+
+    @property
+    def pair_range(self) -> float:
+        """``R_sense``: the repulsion's range (the braking guard queries its own pairs)."""
+        return self.scenario.sensing_radius
 
     @property
     def a_brake(self) -> float:

@@ -165,7 +165,8 @@ def _corridor(v: np.ndarray, length: np.ndarray) -> np.ndarray:
 def limit_velocity(pos: np.ndarray, vel: np.ndarray, v_star: np.ndarray, hovering: np.ndarray,
                    scenario: Scenario, *, goal: np.ndarray | None = None,
                    own_goal: np.ndarray | None = None, filtered: bool = False,
-                   distance: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                   distance: np.ndarray | None = None,
+                   hood=None) -> tuple[np.ndarray, np.ndarray]:
     """The velocity of the next step ``(batch, n, 3)`` [m/s] and, per trial, the number of
     UAVs the safety filter made brake ``(batch,)``.
 
@@ -179,6 +180,8 @@ def limit_velocity(pos: np.ndarray, vel: np.ndarray, v_star: np.ndarray, hoverin
     filtered : bool — apply the pair safety filter (the ground is always a constraint)
     distance : (batch, n, n) float, optional — current pair distances (exempts pairs that are
         already closer than ``d_safe``)
+    hood : planner.executor.neighbors.Neighbourhood, optional — the trees of ``pos``: the
+        filter's near pairs come from them (the sparse path; no ``(n, n)`` array)
     """
     sc = scenario
     dt, a_max = sc.dt, sc.a_max
@@ -202,7 +205,7 @@ def limit_velocity(pos: np.ndarray, vel: np.ndarray, v_star: np.ndarray, hoverin
     if filtered and n > 1:
         w = _corridor(vel, braking_length(speed, brake=a_max, dt=dt))
         need = sc.safe_distance + FILTER_MARGIN_M
-        pairs = _near_pairs(pos, speed, sc, need, distance)
+        pairs = _near_pairs(pos, speed, sc, need, distance, hood)
         bad = _conflicts(pos, u, w, u, need, pairs)
         first = ~bad
         if np.any(accept & bad):
@@ -224,7 +227,7 @@ def limit_velocity(pos: np.ndarray, vel: np.ndarray, v_star: np.ndarray, hoverin
     return np.where(accept[..., None], c, f), braked
 
 
-def _near_pairs(pos, speed, sc, need, distance):
+def _near_pairs(pos, speed, sc, need, distance, hood=None):
     """Index arrays ``(b, i, j)``, ``i != j``, of the pairs whose corridors can come within
     ``need`` this step: any corridor of UAV ``i`` (its current one or a candidate, speed at
     most ``min(v_max, |v_i| + a_max dt)``) is no longer than ``g = s dt + L(s)`` at that
@@ -233,6 +236,13 @@ def _near_pairs(pos, speed, sc, need, distance):
     dt, a_max = sc.dt, sc.a_max
     top = np.minimum(sc.v_max, speed + a_max * dt)
     reach = top * dt + braking_length(top, brake=a_max, dt=dt)
+    if hood is not None:
+        # every near pair is within twice the trial's largest reach plus need
+        b, i, j = hood.directed_pairs(2.0 * reach.max(axis=1) + need)
+        d = np.linalg.norm(pos[b, i] - pos[b, j], axis=-1)
+        keep = (d < reach[b, i] + reach[b, j] + need) & (d >= sc.safe_distance)
+        order = np.lexsort((j[keep], i[keep], b[keep]))  # the dense (b, i, j) order
+        return b[keep][order], i[keep][order], j[keep][order]
     if distance is None:
         from planner.executor.fields import pair_distance
 

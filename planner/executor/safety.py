@@ -24,7 +24,8 @@ import numpy as np
 from planner.executor import fields
 from planner.model.scenario import Scenario
 
-__all__ = ["braking_guard", "SafetyTally", "start_tally", "tally_step", "close_pairs"]
+__all__ = ["braking_guard", "SafetyTally", "start_tally", "tally_step", "start_tally_sparse",
+           "tally_step_sparse", "close_pairs"]
 
 
 def braking_guard(v_star: np.ndarray, geom: fields.PairGeometry, hovering: np.ndarray, *,
@@ -43,8 +44,11 @@ def braking_guard(v_star: np.ndarray, geom: fields.PairGeometry, hovering: np.nd
     a_brake : float, m/s^2 — deceleration budget (at most the vehicle's ``a_max``)
     stop_distance : float, m
     """
-    full = np.sqrt(2.0 * a_brake * np.maximum(0.0, geom.distance - stop_distance))
     v = np.where(hovering[..., None], 0.0, v_star)
+    if not isinstance(geom, fields.PairGeometry):
+        return _braking_guard_sparse(v, geom, a_brake=a_brake, stop_distance=stop_distance,
+                                     iterations=iterations)
+    full = np.sqrt(2.0 * a_brake * np.maximum(0.0, geom.distance - stop_distance))
     for _ in range(iterations):
         on_receiver, theirs = geom.projections(v)
         own = -on_receiver  # v_i . hat(p_j - p_i): i's approach speed toward j
@@ -54,6 +58,50 @@ def braking_guard(v_star: np.ndarray, geom: fields.PairGeometry, hovering: np.nd
         if not np.any(excess):
             break
         v = v + geom.weighted_sum(excess)  # remove excess along hat(p_j - p_i)
+    return v
+
+
+def _guard_balls(v, pos, a_brake, stop_distance):
+    """Per UAV, a ball holding every neighbour the guard can act on at velocity ``v``.
+
+    The excess toward ``j`` is positive only if ``v_i . u > sqrt(a_b (d - d_stop))``, the
+    smaller of the two limits, with ``u = hat(p_j - p_i)``; so ``j`` lies at
+    ``r < d_stop + A cos(theta)``, ``A = |v_i|^2 / a_b``, ``theta`` the angle between ``v_i``
+    and ``u``: inside the ball of radius ``A/2 + d_stop`` centred ``A/2`` ahead of ``p_i``
+    along ``v_i`` (``r^2 - A r cos(theta) <= d_stop (A + d_stop)``). Returns the centres
+    ``(batch, n, 3)``, the radii ``(batch, n)`` and the moving UAVs (``v_i != 0``)."""
+    speed2 = np.einsum("bik,bik->bi", v, v)
+    half = 0.5 * speed2 / a_brake
+    speed = np.sqrt(speed2)
+    centre = pos + v * (half / np.maximum(speed, 1e-300))[..., None]
+    return centre, half + stop_distance, speed > 0
+
+
+def _braking_guard_sparse(v, geom, *, a_brake, stop_distance, iterations):
+    """:func:`braking_guard` on the pairs of each moving UAV's :func:`_guard_balls`, queried
+    from the trees of ``geom.hood`` with room to spare (5 % and 0.5 m) and queried again
+    before a sweep whose balls left the queried ones: the same result as the dense guard."""
+    hood = geom.hood
+    pairs = None
+    for _ in range(iterations):
+        centre, radius, moving = _guard_balls(v, geom.pos, a_brake, stop_distance)
+        if pairs is not None:
+            # a ball inside the queried one: |c - c_q| + r <= r_q
+            gap = np.linalg.norm(centre - q_centre, axis=-1) + radius - q_radius
+            if np.any(moving & ((gap > 0) | ~q_moving)):
+                pairs = None
+        if pairs is None:
+            q_centre, q_radius, q_moving = centre, 1.05 * radius + 0.5, moving
+            pg = geom.with_pairs(hood.ball_pairs(q_centre, q_radius, q_moving), cutoff=np.inf)
+            full = np.sqrt(2.0 * a_brake * np.maximum(0.0, pg.distance - stop_distance))
+            pairs = True
+        own = -pg.project(v)  # v_i . hat(p_j - p_i)
+        theirs = pg.project_source(v)  # v_j . hat(p_i - p_j)
+        vlim = np.where(theirs > 0, full * np.sqrt(0.5), full)
+        excess = np.maximum(0.0, own - vlim)
+        if not np.any(excess):
+            break
+        v = v + pg.weighted_sum(excess)
     return v
 
 
@@ -100,7 +148,7 @@ class SafetyTally:
     Attributes
     ----------
     distance : (batch, n, n) float, m — pair distances at the current positions (the fields
-        reuse them)
+        reuse them); None on the sparse path
     violations, collisions : (batch,) int — onsets so far
     min_pair : (batch,) float, m — smallest pair distance so far (``inf`` for one UAV)
     """
@@ -143,10 +191,68 @@ def tally_step(tally: SafetyTally, p0: np.ndarray, p1: np.ndarray,
         min_pair=np.minimum(tally.min_pair, seg.min(axis=1)))
 
 
-def close_pairs(pos: np.ndarray, distance: float) -> np.ndarray:
-    """Number of pairs closer than ``distance`` in each trial of ``pos`` ``(batch, n, 3)``."""
+def start_tally_sparse(pos: np.ndarray, scenario: Scenario, hood) -> SafetyTally:
+    """:func:`start_tally` from the trees ``hood`` (:class:`planner.executor.neighbors.
+    Neighbourhood` of ``pos``): the least pair distance is each UAV's nearest neighbour's;
+    no pair distance array is kept (``distance`` is None)."""
+    batch, n = pos.shape[:2]
+    return SafetyTally(
+        distance=None,
+        violations=_count_closer(pos, hood, scenario.safe_distance),
+        collisions=_count_closer(pos, hood, scenario.collide_distance),
+        min_pair=hood.nearest_distance().min(axis=1) if n > 1 else np.full(batch, np.inf))
+
+
+def _count_closer(pos, hood, distance):
+    b, i, j = hood.unique_pairs(distance)
+    d = np.linalg.norm(pos[b, i] - pos[b, j], axis=-1)
+    return np.bincount(b[d < distance], minlength=pos.shape[0]).astype(np.int64)
+
+
+def tally_step_sparse(tally: SafetyTally, p0: np.ndarray, p1: np.ndarray,
+                      scenario: Scenario, hood) -> SafetyTally:
+    """:func:`tally_step` on the pairs that can matter, from the trees ``hood`` of ``p0``.
+
+    A pair's distance changes by at most ``|dx_i| + |dx_j| <= 2 m_b`` along the step (``m_b``
+    the largest displacement of trial ``b``), so only pairs closer than
+    ``max(d_safe, d_collide, min_pair) + 2 m_b`` at ``p0`` can start a violation or a
+    collision or lower the minimum: those are the pairs tallied, the same counts and
+    minimum as the dense tally."""
+    if p0.shape[1] < 2:
+        return tally
+    sc = scenario
+    step = np.linalg.norm(p1 - p0, axis=-1).max(axis=1)
+    reach = np.maximum(np.maximum(sc.safe_distance, sc.collide_distance), tally.min_pair)
+    b, i, j = hood.unique_pairs(reach + 2.0 * step)
+    r0 = p0[b, i] - p0[b, j]
+    dr = (p1[b, i] - p1[b, j]) - r0
+    r0r0 = np.einsum("pk,pk->p", r0, r0)
+    r0d = np.einsum("pk,pk->p", r0, dr)
+    dd = np.einsum("pk,pk->p", dr, dr)
+    s = np.clip(-r0d / np.maximum(dd, 1e-300), 0.0, 1.0)
+    seg = np.sqrt(np.maximum(r0r0 + s * (2 * r0d + s * dd), 0.0))
+    start_d = np.sqrt(r0r0)
+    batch = p0.shape[0]
+
+    def onsets(threshold):
+        hit = (seg < threshold) & (start_d >= threshold)
+        return np.bincount(b[hit], minlength=batch).astype(np.int64)
+
+    low = np.full(batch, np.inf)
+    np.minimum.at(low, b, seg)
+    return SafetyTally(distance=None,
+                       violations=tally.violations + onsets(sc.safe_distance),
+                       collisions=tally.collisions + onsets(sc.collide_distance),
+                       min_pair=np.minimum(tally.min_pair, low))
+
+
+def close_pairs(pos: np.ndarray, distance: float, hood=None) -> np.ndarray:
+    """Number of pairs closer than ``distance`` in each trial of ``pos`` ``(batch, n, 3)``
+    (from the trees ``hood`` of ``pos`` if given, else dense)."""
     n = pos.shape[1]
     if n < 2 or distance <= 0:
         return np.zeros(pos.shape[0], dtype=np.int64)
+    if hood is not None:
+        return _count_closer(pos, hood, distance)
     iu = _upper(n)
     return np.sum(fields.pair_distance(pos)[:, iu[0], iu[1]] < distance, axis=1)

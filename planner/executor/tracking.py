@@ -21,7 +21,9 @@ Repulsion acts only between UAVs closer than ``r_rep`` (3 m by default, below th
 spacing ``2 R_s``, so neighbours hovering on their slots never push a UAV off its own) and is
 at most ``k_rep`` per neighbour: along the CAPT reference pairs stay apart, and a stronger
 field would fight the reference it is there to protect. Every pair sum is a Gram-matrix
-product (:meth:`planner.executor.fields.PairGeometry.weighted_sum`); no loop over UAVs.
+product (:meth:`planner.executor.fields.PairGeometry.weighted_sum`), or a sum over the
+pairs within ``repulsion_range`` on the sparse path (:mod:`planner.executor.neighbors`); no
+loop over UAVs.
 """
 
 from __future__ import annotations
@@ -76,6 +78,11 @@ class BoundTracking(BoundLaw):
     """:class:`TrackingLaw` in a scenario (``dt`` from it)."""
 
     law: TrackingLaw
+
+    @property
+    def pair_range(self) -> float:
+        """[m] the repulsion acts only closer than ``repulsion_range`` (none if ``k_rep = 0``)."""
+        return self.law.repulsion_range if self.law.k_rep else 0.0
 
     def repulsion(self, ctx: StepContext) -> np.ndarray:
         """Short-range repulsion ``(batch, n, 3)`` [m/s]."""
