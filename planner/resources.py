@@ -41,6 +41,11 @@ BASE_BYTES = 100e6  #: [B] the process before any array (interpreter, numpy, sci
 PAIR_BYTES = 160.0  #: [B] per UAV pair per trial (measured 103..152)
 UAV_BYTES = 2048.0  #: [B] per UAV per trial (state, masks, law state)
 TRAJECTORY_BYTES = 24.0  #: [B] per UAV per trial per recorded step (x, y, z float64)
+#: On the executor's sparse pair path (``run(pairs=...)``) a UAV holds pair entries only for
+#: its neighbours within the law's range: the model counts at most this many per UAV (the
+#: scaled engagements have 20-30 on average; the cap leaves room for a crowd at T1). Measured
+#: peak at n = 10 000, sensing radius 20 m, planned flight: 0.21 GB.
+SPARSE_NEIGHBOURS = 1000
 #: Work cap [pair-steps] of a run without ``--force``: at the measured 2e6 .. 6e6 pair-steps
 #: per second, 30 .. 80 minutes.
 MAX_PAIR_STEPS = 1e10
@@ -65,16 +70,19 @@ class RunCost:
     pair_steps: float  #: [-] batch * max(n^2, n) * steps
 
 
-def run_cost(batch: int, n: int, steps: int, *, record: bool = False) -> RunCost:
+def run_cost(batch: int, n: int, steps: int, *, record: bool = False,
+             sparse: bool = False) -> RunCost:
     """The memory and work model of the module docstring for ``batch`` trials of ``n`` UAVs
-    over ``steps`` steps."""
+    over ``steps`` steps; with ``sparse`` the pairs per UAV are at most
+    :data:`SPARSE_NEIGHBOURS` instead of ``n``."""
     batch = checks.count("batch", batch)
     n = checks.count("n", n)
     steps = checks.count("steps", steps, minimum=0)
-    peak = BASE_BYTES + PAIR_BYTES * batch * n * n + UAV_BYTES * batch * n
+    partners = min(n, SPARSE_NEIGHBOURS) if sparse else n
+    peak = BASE_BYTES + PAIR_BYTES * batch * n * partners + UAV_BYTES * batch * n
     if record:
         peak += TRAJECTORY_BYTES * batch * n * (steps + 1)
-    return RunCost(batch, n, steps, float(peak), float(batch) * max(n * n, n) * steps)
+    return RunCost(batch, n, steps, float(peak), float(batch) * max(n * partners, n) * steps)
 
 
 def _meminfo_available() -> float | None:
@@ -128,17 +136,19 @@ def format_bytes(b: float) -> str:
     return f"{b / 1e3:.3g} kB"
 
 
-def max_trials(n: int, steps: int, free: float, *, record: bool = False) -> int:
+def max_trials(n: int, steps: int, free: float, *, record: bool = False,
+               sparse: bool = False) -> int:
     """Largest batch of ``n``-UAV trials whose estimated peak fits in ``free`` bytes."""
-    one = run_cost(1, n, steps, record=record)
+    one = run_cost(1, n, steps, record=record, sparse=sparse)
     per_trial = one.peak_bytes - BASE_BYTES
     return max(int((free - BASE_BYTES) // per_trial), 0)
 
 
 def check_run(batch: int, n: int, steps: int, *, record: bool = False, force: bool = False,
               trials_option: str = "trials", n_option: str = "n",
-              free: float | None = None) -> RunCost:
-    """Refuse a run that would not fit or (without ``force``) would run too long.
+              free: float | None = None, sparse: bool = False) -> RunCost:
+    """Refuse a run that would not fit or (without ``force``) would run too long
+    (``sparse``: the executor's sparse pair path, :data:`SPARSE_NEIGHBOURS`).
 
     Raises
     ------
@@ -147,16 +157,17 @@ def check_run(batch: int, n: int, steps: int, *, record: bool = False, force: bo
         (memory); or the estimated pair-steps against :data:`MAX_PAIR_STEPS` and what fits
         (work, lifted by ``force``).
     """
-    cost = run_cost(batch, n, steps, record=record)
+    cost = run_cost(batch, n, steps, record=record, sparse=sparse)
     free = available_bytes() if free is None else free
     if cost.peak_bytes > free:
-        fit = max_trials(n, steps, free, record=record)
+        fit = max_trials(n, steps, free, record=record, sparse=sparse)
         advice = (f"at most {trials_option} {fit}, or simulate in chunks of trials"
                   if fit >= 1 else f"lower {n_option.removesuffix(' =')}"
                   + (" or drop the recording" if record else ""))
         raise ValueError(
             f"{trials_option} {batch} at {n_option} {n} needs ~{format_bytes(cost.peak_bytes)} "
-            f"(model: 100 MB + 160 B x trials x n^2"
+            f"(model: 100 MB + 160 B x trials x n x "
+            + ("min(n, 1000) partners" if sparse else "n") + ""
             + (" + the trajectory" if record else "") + f"); this machine has "
             f"{format_bytes(free)} free: {advice}")
     if not force and cost.steps > MAX_STEPS:

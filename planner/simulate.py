@@ -175,11 +175,16 @@ def _check_resources(args, scenario, n: int) -> None:
             raise UsageError(f"--horizon {args.horizon:g} s is {steps:.3g} steps of dt = "
                              f"{scenario.dt:g} s (over 1e12)")
         steps = int(math.ceil(steps - 1e-9))
+    from baselines.registry import make_law
+    from planner.executor.engine import uses_sparse
+
+    default = "planned-hex" if args.plan is not None else "hybrid"
+    sparse = uses_sparse(make_law(args.algorithm or default), scenario, n)
     try:
         check_run(args.trials, n, steps, record=bool(args.plot or args.save_trajectory),
-                  force=args.force, trials_option="--trials", n_option="--n")
+                  force=args.force, trials_option="--trials", n_option="--n", sparse=sparse)
     except ValueError as exc:
-        if "steps, over the cap" in str(exc):
+        if str(exc).startswith("the run has"):
             raise UsageError(f"--horizon: {exc}") from None
         raise
 

@@ -89,8 +89,12 @@ def _checked_work(args, sc) -> None:
         raise UsageError(f"--{exc}") from None
     check_layout_size(args.n, args.method or _METHODS, force=args.force)
     if args.simulate:  # memory of one batch; work of every batch (online + each layout)
+        from baselines.registry import make_law
+        from planner.executor.engine import uses_sparse
+
+        sparse = all(uses_sparse(make_law(a), sc, args.n) for a in ("hybrid", "planned-hex"))
         cost = check_run(args.trials, args.n, sc.arrive_steps, force=True,
-                         trials_option="--trials", n_option="--n")
+                         trials_option="--trials", n_option="--n", sparse=sparse)
         from planner.resources import MAX_PAIR_STEPS
 
         work = (1 + len(args.method or _METHODS)) * cost.pair_steps

@@ -35,11 +35,11 @@ from planner.layouts.lattice import PolarGrid
 from planner.model import checks
 from planner.model.scenario import Scenario
 
-__all__ = ["Status", "Mode", "RunResult", "run", "EXECUTOR_VERSION"]
+__all__ = ["Status", "Mode", "RunResult", "run", "uses_sparse", "EXECUTOR_VERSION"]
 
 #: Bump when a change of the executor changes any run's numbers (stored results then
 #: recompute: analysis.experiment.store puts it in every digest).
-EXECUTOR_VERSION = 2
+EXECUTOR_VERSION = 3
 #: ``run(pairs="auto")`` takes the sparse path from this many UAVs per trial
 SPARSE_AUTO_N = 128
 _CHUNK = 64  # [steps] random draws are taken from each trial's stream this many steps at once
@@ -71,6 +71,12 @@ def _sparse_mode(pairs, n: int, bound: BoundLaw) -> bool:
         raise ValueError(f"pairs='sparse': the law {bound.name!r} does not state the range "
                          "of its pair forces (BoundLaw.pair_range); use pairs='dense'")
     return finite and (pairs == "sparse" or (pairs == "auto" and n >= SPARSE_AUTO_N))
+
+
+def uses_sparse(law, scenario: Scenario, n: int, pairs: str = "auto") -> bool:
+    """Whether :func:`run` with these arguments takes the sparse pair path (what the
+    resource guards of :mod:`planner.resources` need to know before a run)."""
+    return _sparse_mode(pairs, n, bind_law(HybridLaw() if law is None else law, scenario))
 
 
 def _horizon_steps(scenario: Scenario, horizon_s) -> int:
@@ -200,7 +206,7 @@ def run(scenario: Scenario, n: int, rngs: list[np.random.Generator], *,
     from planner.resources import check_run
 
     check_run(batch, n, steps_total, record=record, force=True,  # memory only: a CLI caps work
-              trials_option="len(rngs) =", n_option="n =")
+              trials_option="len(rngs) =", n_option="n =", sparse=sparse)
 
     wall0, cpu0 = time.perf_counter(), time.process_time()
     if starts is None:
