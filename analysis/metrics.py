@@ -135,12 +135,16 @@ def trial_stats(values) -> dict:
 
 
 def _masked_min_pair(points: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    d = np.linalg.norm(points[:, :, None, :] - points[:, None, :, :], axis=-1)
-    both = mask[:, :, None] & mask[:, None, :]
-    both &= ~np.eye(points.shape[1], dtype=bool)
-    d = np.where(both, d, np.inf)
-    out = d.min(axis=(1, 2))
-    return np.where(np.isfinite(out), out, np.nan)
+    """Smallest distance between two masked points of each trial (NaN with fewer than two);
+    a k-d tree per trial, so no ``(n, n)`` array."""
+    from planner.model.geometry import nearest_neighbour_distance
+
+    out = np.full(points.shape[0], np.nan)
+    for b in range(points.shape[0]):
+        p = points[b][mask[b]]
+        if len(p) >= 2:
+            out[b] = nearest_neighbour_distance(p).min()
+    return out
 
 
 def deployed_mask(result: RunResult) -> np.ndarray:

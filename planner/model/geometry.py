@@ -16,7 +16,6 @@ import math
 
 import numpy as np
 import shapely
-from scipy.spatial.distance import pdist
 
 __all__ = [
     "HEX_DENSITY",
@@ -64,6 +63,15 @@ def disk_polygons(points, radius: float) -> np.ndarray:
                           quad_segs=QUAD_SEGS)
 
 
+def nearest_neighbour_distance(points) -> np.ndarray:
+    """Distance [m] from each of ``points`` ``(n, d)``, ``n >= 2``, to its nearest other point
+    (k-d tree: no ``n x n`` matrix, so it serves 10 000 points as well as 10)."""
+    from scipy.spatial import cKDTree
+
+    p = np.asarray(points, dtype=float)
+    return cKDTree(p).query(p, k=2)[0][:, 1]
+
+
 def union_area(points, radius: float) -> float | np.ndarray:
     """Area of the union of disks of ``radius`` [m] centred at ``points`` ``(..., n, 2)`` [m].
 
@@ -85,7 +93,7 @@ def union_area(points, radius: float) -> float | np.ndarray:
         if len(row) == 0:
             out[b] = 0.0
             continue
-        if len(row) == 1 or pdist(row).min() >= 2 * radius:
+        if len(row) == 1 or nearest_neighbour_distance(row).min() >= 2 * radius:
             out[b] = len(row) * math.pi * radius**2  # disjoint disks: exact
             continue
         out[b] = shapely.union_all(disk_polygons(row, radius)).area * AREA_CORRECTION
@@ -145,4 +153,4 @@ def enclosing_radius(centres, radius: float) -> float:
 def min_pair_distance(points) -> float:
     """Smallest pairwise distance of ``points`` ``(n, d)``; ``inf`` for fewer than two."""
     p = np.asarray(points, dtype=float)
-    return float(pdist(p).min()) if len(p) >= 2 else math.inf
+    return float(nearest_neighbour_distance(p).min()) if len(p) >= 2 else math.inf
