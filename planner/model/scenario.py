@@ -281,6 +281,31 @@ class Scenario:
         except ValueError as exc:
             raise ValueError(f"{source}: {exc}") from None
 
+    @classmethod
+    def scaled(cls, n: int, base: "Scenario | None" = None, *, reference_n: int = 25,
+               **changes) -> "Scenario":
+        """The scaled engagement for ``n`` UAVs (issue 11): ``base``'s start box grown so that
+        ``n`` UAVs fill it at the density of ``reference_n`` in ``base``'s box (the paper: 25
+        UAVs in 100 x 100 x 50 m), every edge times ``(n / reference_n)^(1/3)``; the box
+        keeps ``base``'s x, y centre and lowest z (the paper's: x, y symmetric about 0, z
+        from 0). Threat, plane, disk radius and limits stay ``base``'s; ``changes`` then
+        replace fields (e.g. ``sensing_radius=20``). ``scenarios/scaled_*.toml`` hold the
+        same values for ``--scenario``.
+        """
+        n = checks.count("n", n)
+        reference_n = checks.count("reference_n", reference_n)
+        base = cls() if base is None else base
+        if not isinstance(base, Scenario):
+            raise ValueError(f"base must be a Scenario, got {type(base).__name__}")
+        f = (n / reference_n) ** (1.0 / 3.0)
+        lo, hi = np.asarray(base.start_low), np.asarray(base.start_high)
+        centre, edge = 0.5 * (lo + hi), (hi - lo) * f
+        low = (float(centre[0] - 0.5 * edge[0]), float(centre[1] - 0.5 * edge[1]),
+               float(lo[2]))
+        high = (float(centre[0] + 0.5 * edge[0]), float(centre[1] + 0.5 * edge[1]),
+                float(lo[2] + edge[2]))
+        return dataclasses.replace(base, start_low=low, start_high=high, **changes)
+
     def replace(self, **changes) -> "Scenario":
         """A copy with ``changes`` (validated like the constructor)."""
         return dataclasses.replace(self, **changes)
