@@ -120,27 +120,57 @@ def matching_size(allowed: np.ndarray) -> int:
     return int(np.sum(match >= 0))
 
 
-def coverage_time_bound(scenario: Scenario, starts, slots) -> CoverageTimeBound:
+def coverage_time_bound(scenario: Scenario, starts, slots, *,
+                        method: str = "auto") -> CoverageTimeBound:
     """The coverage-over-time bound for UAVs at rest at ``starts`` ``(n, 3)`` [m] and the
     slots ``slots`` ``(m, 3)`` [m] (module docstring: definition and proof).
+
+    ``method="sparse"`` (or ``"auto"`` above :data:`planner.assign.DENSE_MAX_PAIRS` pairs)
+    computes the same curve, exactly, without the ``(n, m)`` matrix: ``c`` can only change
+    at integer steps, so the bisection runs over the integers from the cheapest pair to the
+    level where every UAV is matched, and each ``c(L)`` is the certified maximum matching of
+    :class:`planner.assign.LevelGraph` (k-d tree lists of the nearest slots, grown only where
+    an alternating search needs them; Berge's theorem makes it maximum over all pairs). The
+    jump levels are then values of ``K``, as in the dense path, and the counts agree.
 
     Returns
     -------
     CoverageTimeBound — the step curve; its last count is the maximum matching of the
     complete graph, ``min(n, m)``
     """
+    from planner.assign import LevelGraph, _use_sparse
+
     if not isinstance(scenario, Scenario):
         raise ValueError(f"scenario must be a Scenario, got {type(scenario).__name__}")
-    K = rest_steps_matrix(scenario, starts, slots)
-    levels = np.unique(K)
+    p, s = _points("starts", starts), _points("slots", slots)
     cache: dict[int, int] = {}
+    if _use_sparse(method, len(p), len(s)) and len(p) <= len(s):
+        def cost(d):
+            return rest_to_rest_steps(d, dt=scenario.dt, v_max=scenario.v_max,
+                                      a_max=scenario.a_max,
+                                      arrive_tol=scenario.arrive_tolerance)
 
-    def size(j: int) -> int:  # matching size with the edges K <= levels[j]; j = -1: none
-        if j < 0:
-            return 0
-        if j not in cache:
-            cache[j] = matching_size(K <= levels[j])
-        return cache[j]
+        graph = LevelGraph(p, s, cost)
+        first = int(graph.nearest.min())
+        _, top = graph.bottleneck()
+        levels = np.arange(first, top + 1)
+
+        def size(j: int) -> int:
+            if j < 0:
+                return 0
+            if j not in cache:
+                cache[j] = graph.matching_size(int(levels[j]))
+            return cache[j]
+    else:
+        K = rest_steps_matrix(scenario, p, s)
+        levels = np.unique(K)
+
+        def size(j: int) -> int:  # matching size with the edges K <= levels[j]; j = -1: none
+            if j < 0:
+                return 0
+            if j not in cache:
+                cache[j] = matching_size(K <= levels[j])
+            return cache[j]
 
     jumps: list[tuple[int, int]] = []  # (index into levels, size from there on)
     stack = [(-1, len(levels) - 1)]

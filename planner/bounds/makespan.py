@@ -340,9 +340,10 @@ class MakespanBound:
         ``assignment[i]``.
     times_s : (n,) ndarray of float
         Each UAV's minimum arrival time under ``assignment`` [s]; ``max == time_s``.
-    pair_steps : (n, m) ndarray of int
-        Minimum steps per UAV/slot pair. Exact (closed form) for UAVs at rest; for
-        moving UAVs each entry is a valid lower bound (analytic screen) and those used by
+    pair_steps : (n, m) ndarray of int, or None
+        Minimum steps per UAV/slot pair (``None`` when the sparse path of
+        :func:`rest_makespan` ran: no ``(n, m)`` matrix is formed). Exact (closed form) for
+        UAVs at rest; for moving UAVs each entry is a valid lower bound (analytic screen) and those used by
         ``assignment`` are exact (SOCP).
     kind : str
         ``"rest"`` (at rest on the slots, :func:`rest_makespan`) or ``"arrival"`` (within
@@ -358,7 +359,8 @@ class MakespanBound:
 
     def __post_init__(self) -> None:
         for name in ("assignment", "times_s", "pair_steps"):
-            getattr(self, name).setflags(write=False)
+            if getattr(self, name) is not None:
+                getattr(self, name).setflags(write=False)
 
     def to_dict(self) -> dict:
         """JSON-ready (the pair matrix omitted: it is ``n x m``)."""
@@ -459,7 +461,7 @@ def _points(name: str, value, rows: int | None = None) -> np.ndarray:
 
 
 def rest_makespan(starts, slots, *, dt: float, v_max: float, a_max: float,
-                  arrive_tol: float) -> MakespanBound:
+                  arrive_tol: float, method: str = "auto") -> MakespanBound:
     """Lower bound on the time until ``n`` UAVs, at rest at ``starts``, all hover at rest on
     distinct slots of ``m >= n`` (the full barrier).
 
@@ -473,19 +475,46 @@ def rest_makespan(starts, slots, *, dt: float, v_max: float, a_max: float,
     per-pair minima (:func:`planner.assign.bottleneck_assignment`, least total among its
     optima).
 
+    **Sparse path** (``method="sparse"``, or ``"auto"`` above
+    :data:`planner.assign.DENSE_MAX_PAIRS` pairs): the same bound, exactly, without the
+    ``(n, m)`` matrix. A valid bound must consider every pair, but the threshold search
+    only asks, per level ``L``, whether the pairs with ``T <= L`` admit a matching covering
+    every UAV; ``T`` is nondecreasing in the distance, so those pairs are the slots within a
+    radius of each UAV, which k-nearest queries of a k-d tree list in order.
+    :class:`planner.assign.LevelGraph` lists each UAV's nearest slots, grows only the rows
+    an alternating search reaches, and certifies each answer (Berge: no augmenting path in
+    the full graph), so every test, hence the bottleneck value, equals the dense one. Among
+    the bottleneck-optimal assignments it returns one of least total steps over the listed
+    pairs (the dense path: over all pairs), and ``pair_steps`` is ``None``.
+
     Parameters
     ----------
     starts : (n, 3) array_like of float, m
     slots : (m, 3) array_like of float, m, ``m >= n``
     dt, v_max, a_max, arrive_tol : float, > 0 -- s, m/s, m/s^2, m
+    method : ``"auto"`` (default), ``"dense"`` or ``"sparse"``
 
     Returns
     -------
     MakespanBound with ``kind = "rest"``
     """
+    from planner.assign import LevelGraph, _use_sparse
+
     _check_dynamics(dt, v_max, a_max, arrive_tol)
     p = _points("starts", starts)
     q = _points("slots", slots, rows=p.shape[0])
+    if _use_sparse(method, p.shape[0], q.shape[0]):
+        def cost(d):
+            return rest_to_rest_steps(d, dt=dt, v_max=v_max, a_max=a_max,
+                                      arrive_tol=arrive_tol)
+
+        assignment, value = LevelGraph(p, q, cost).bottleneck()
+        per_uav = np.asarray(cost(np.linalg.norm(p - q[assignment], axis=1)), dtype=np.int64)
+        if int(per_uav.max()) != value:  # pragma: no cover - the graph holds only exact steps
+            raise RuntimeError(f"sparse bottleneck inconsistent: {per_uav.max()} != {value}")
+        return MakespanBound(time_s=float(value) * dt, steps=int(value),
+                             assignment=assignment, times_s=per_uav.astype(float) * dt,
+                             pair_steps=None, kind="rest")
     dist = np.linalg.norm(p[:, None, :] - q[None, :, :], axis=2)
     steps = np.asarray(rest_to_rest_steps(dist, dt=dt, v_max=v_max, a_max=a_max,
                                           arrive_tol=arrive_tol), dtype=np.int64)
@@ -495,8 +524,9 @@ def rest_makespan(starts, slots, *, dt: float, v_max: float, a_max: float,
                          times_s=per_uav.astype(float) * dt, pair_steps=steps, kind="rest")
 
 
-def rest_makespan_for(scenario, starts, slots) -> MakespanBound:
+def rest_makespan_for(scenario, starts, slots, *, method: str = "auto") -> MakespanBound:
     """:func:`rest_makespan` with the limits of a :class:`planner.model.scenario.Scenario`
     (``dt``, ``v_max``, ``a_max``, ``arrive_tolerance``)."""
     return rest_makespan(starts, slots, dt=scenario.dt, v_max=scenario.v_max,
-                         a_max=scenario.a_max, arrive_tol=scenario.arrive_tolerance)
+                         a_max=scenario.a_max, arrive_tol=scenario.arrive_tolerance,
+                         method=method)

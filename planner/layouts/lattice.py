@@ -24,7 +24,7 @@ from planner.layouts.base import Layout, LayoutInfeasible, Method, admissible, q
 from planner.model import checks
 from planner.model.scenario import Scenario
 
-__all__ = ["PolarGrid", "hex_points", "hex_layout", "grid_layout", "grid_capacity"]
+__all__ = ["PolarGrid", "hex_points", "hex_search", "hex_layout", "grid_layout", "grid_capacity"]
 
 
 @dataclass(frozen=True)
@@ -94,20 +94,132 @@ def hex_points(count: int, spacing: float, *, keep=None) -> np.ndarray:
         m *= 2
 
 
-def hex_layout(scenario: Scenario, n: int) -> Layout:
-    """``hex`` layout: the ``n`` admissible lattice points of spacing ``2 R_s`` nearest ``T1``."""
+#: The deterministic search grid of :func:`hex_layout`: offsets ``(u a1 + v a2)`` for ``u, v``
+#: in ``{0, 1/8, ..., 7/8}`` (the unit cell) and rotations ``0, 5, ..., 55`` degrees (the
+#: lattice repeats every 60). A count, never a wall clock: the same slots on any machine.
+HEX_OFFSETS = 8
+HEX_ROTATIONS = 12
+#: Smallest ``n`` at which :func:`hex_layout` searches by default; below it the plain lattice
+#: through ``T1`` stays (Table 1, the capture search's "never below hex" seed and the tests
+#: use it: the search would change 40 of n = 1..50, e.g. n = 20 from 12.58 to 11.10 m
+#: enclosing radius but capture at sigma = 2 from 0.9072 to 0.9066). Set to 1 once the
+#: capture search seeds from :func:`hex_search` too.
+HEX_SEARCH_FROM_N = 51
+#: [m] A candidate replaces the current best only if its enclosing radius is smaller by more.
+_HEX_STRICT_M = 1e-9
+
+
+def _hex_candidates(offsets: int, rotations: int) -> list[tuple[float, float, float]]:
+    """``(u, v, angle_rad)`` in search order, the plain lattice ``(0, 0, 0)`` first."""
+    out = []
+    for r in range(rotations):
+        for a in range(offsets):
+            for b in range(offsets):
+                out.append((a / offsets, b / offsets, math.radians(60.0 * r / rotations)))
+    return out
+
+
+def hex_search(scenario: Scenario, n: int, *, offsets: int = HEX_OFFSETS,
+               rotations: int = HEX_ROTATIONS
+               ) -> tuple[np.ndarray, tuple[float, float, float], int]:
+    """The ``n`` admissible points nearest ``T1`` of the hexagonal lattice of spacing
+    ``2 R_s``, offset and rotated to minimise the enclosing radius ``R_s + max |s_i|``.
+
+    Candidates: lattice ``R(theta) (L + u a1 + v a2)`` (``L`` the lattice of
+    :func:`hex_points`) over the grid :func:`_hex_candidates` (``offsets^2 x rotations``
+    members, the plain lattice first). Rotating the lattice about ``T1`` is the same as
+    rotating the altitude half-plane the other way, so one window of lattice points serves
+    every candidate: a candidate costs one pass over ``O(n)`` points (about 1 s for the
+    whole grid at ``n = 10 000``). The window holds every lattice point within ``rho`` of
+    ``T1``; a candidate's ``n``-th nearest admissible point is exact when it lies within
+    ``rho - max |offset|``, else ``rho`` doubles. A candidate replaces the best so far only
+    when its radius is smaller by more than 1e-9 m (ties keep the earlier, so the plain
+    lattice stays wherever nothing beats it).
+
+    Returns
+    -------
+    points : (n, 2) float, m -- queue-ordered plane coordinates
+    choice : (u, v, theta) -- the chosen offset (lattice coordinates) and rotation [rad]
+    dropped : int -- how many of the chosen lattice's ``n`` points nearest ``T1`` lie below
+        the minimum altitude (replaced by the next nearest admissible ones)
+    """
+    from planner.layouts.base import altitude_halfplane
+
     n = checks.count("n", n)
-    t0 = time.perf_counter()
     spacing = 2 * scenario.safety_radius
-    free = hex_points(n, spacing)
-    pts = hex_points(n, spacing, keep=lambda p: admissible(scenario, p))
-    notes = ()
-    dropped = int(np.sum(~admissible(scenario, free)))
+    g, h = altitude_halfplane(scenario)
+    a1 = np.array([spacing, 0.0])
+    a2 = spacing * np.array([0.5, math.sqrt(3) / 2])
+    cands = _hex_candidates(checks.count("offsets", offsets), checks.count("rotations", rotations))
+    shift_max = max(float(np.linalg.norm(u * a1 + v * a2)) for u, v, _ in cands)
+    rho = spacing * (0.75 * math.sqrt(n) + 3.0) + shift_max
+    floor = max(h, 0.0) / max(float(np.linalg.norm(g)), 1e-300)
+    rho = max(rho, floor + spacing * (0.75 * math.sqrt(n) + 3.0) + shift_max)
+    while True:
+        m = int(math.ceil(rho / (spacing * math.sqrt(3) / 2))) + 2
+        if (2 * m + 1) ** 2 > _MAX_HEX_POINTS:
+            raise ValueError(
+                f"the hexagonal lattice of spacing {spacing:g} m has fewer than {n} admissible "
+                f"points within {rho:.6g} m of T1 (the search window is capped at "
+                f"{_MAX_HEX_POINTS:.0e} lattice points): raise safety_radius, lower "
+                "min_altitude or n")
+        i, j = np.meshgrid(np.arange(-m, m + 1), np.arange(-m, m + 1), indexing="ij")
+        base = np.stack([spacing * (i + 0.5 * j), spacing * (math.sqrt(3) / 2) * j],
+                        axis=-1).reshape(-1, 2)
+        base = base[np.linalg.norm(base, axis=1) <= rho]
+        best, best_r, exact = None, math.inf, True
+        for u, v, th in cands:
+            c, s_ = math.cos(th), math.sin(th)
+            g_rot = np.array([c * g[0] + s_ * g[1], -s_ * g[0] + c * g[1]])  # R(-theta) g
+            q = base + (u * a1 + v * a2)
+            ok = q @ g_rot >= h - 1e-9
+            if int(ok.sum()) < n:
+                exact = False
+                continue
+            d = np.linalg.norm(q[ok], axis=1)
+            r_n = float(np.partition(d, n - 1)[n - 1])
+            if r_n > rho - shift_max:
+                exact = False
+                continue
+            if r_n < best_r - _HEX_STRICT_M:
+                best, best_r = (u, v, th), r_n
+        if exact and best is not None:
+            break
+        rho *= 2
+    u, v, th = best
+    c, s_ = math.cos(th), math.sin(th)
+    q = base + (u * a1 + v * a2)
+    pts = q @ np.array([[c, s_], [-s_, c]])  # rows R(theta) q
+    ok = admissible(scenario, pts)
+    free = np.argsort(np.linalg.norm(pts, axis=1), kind="stable")[:n]
+    dropped = int(np.sum(~ok[free]))
+    pts = pts[ok]
+    return pts[queue_order(pts)][:n], best, dropped
+
+
+def hex_layout(scenario: Scenario, n: int, *, offsets: int | None = None,
+               rotations: int | None = None) -> Layout:
+    """``hex`` layout: the ``n`` admissible points nearest ``T1`` of the hexagonal lattice of
+    spacing ``2 R_s``, with the offset and rotation of the grid :func:`hex_search` that
+    minimise the enclosing radius (the plain lattice through ``T1`` unless strictly
+    beaten). By default the grid is :data:`HEX_OFFSETS` x :data:`HEX_ROTATIONS` from
+    ``n >= HEX_SEARCH_FROM_N`` and the plain lattice below; ``offsets=1, rotations=1`` gives
+    the plain lattice at any ``n``."""
+    n = checks.count("n", n)
+    plain = n < HEX_SEARCH_FROM_N
+    offsets = (1 if plain else HEX_OFFSETS) if offsets is None else offsets
+    rotations = (1 if plain else HEX_ROTATIONS) if rotations is None else rotations
+    t0 = time.perf_counter()
+    pts, (u, v, th), dropped = hex_search(scenario, n, offsets=offsets, rotations=rotations)
+    notes = []
     if dropped:
-        notes = (f"{dropped} of the {n} lattice points nearest T1 lie below the minimum "
-                 f"altitude {scenario.min_altitude} m and were replaced by the next nearest",)
+        notes.append(f"{dropped} of the {n} lattice points nearest T1 lie below the minimum "
+                     f"altitude {scenario.min_altitude} m and were replaced by the next nearest")
+    if (u, v, th) != (0.0, 0.0, 0.0):
+        notes.append(f"lattice offset ({u:g}, {v:g}) cells, rotated {math.degrees(th):g} deg: "
+                     "the smallest enclosing radius of the search grid")
     return Layout(Method.HEX, pts, scenario.to_world(pts), solve_s=time.perf_counter() - t0,
-                  notes=notes)
+                  notes=tuple(notes))
 
 
 def _greedy_fill(cand: np.ndarray, separation: float, limit: int) -> np.ndarray:

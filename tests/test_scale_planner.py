@@ -1,0 +1,221 @@
+"""Issue 11, items 1 and 4: the scaled engagement, hex layouts for any N, and the sparse
+(k-d tree) assignment and bounds, which must equal the dense computation."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.spatial.distance import cdist
+
+from planner.assign import (LevelGraph, bottleneck_assignment, min_sum_squares_assignment,
+                            min_sum_squares_assignment_sparse)
+from planner.bounds.coverage_time import coverage_time_bound
+from planner.bounds.makespan import rest_makespan_for
+from planner.bounds.rest import rest_to_rest_steps
+from planner.layouts.lattice import hex_layout
+from planner.model.geometry import enclosing_radius
+from planner.model.scenario import Scenario, load_scenario
+from planner.plan import sample_starts
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER_DENSITY = 25 / (100.0 * 100.0 * 50.0)
+
+
+# ------------------------------------------------------------------ scaled engagement
+@pytest.mark.parametrize("n", [5, 25, 100, 1000, 10_000])
+def test_scaled_box_has_the_papers_density(n):
+    sc = Scenario.scaled(n)
+    edge = np.subtract(sc.start_high, sc.start_low)
+    assert n / float(np.prod(edge)) == pytest.approx(PAPER_DENSITY, rel=1e-12)
+    assert sc.start_low[0] == -sc.start_high[0] and sc.start_low[1] == -sc.start_high[1]
+    assert sc.start_low[2] == 0.0
+    base = Scenario()
+    for name in ("p_start", "p_end", "threat_speed", "intercept_distance", "safety_radius",
+                 "sensing_radius", "min_altitude"):
+        assert getattr(sc, name) == getattr(base, name)
+
+
+def test_scaled_25_is_the_paper_and_changes_apply():
+    assert Scenario.scaled(25) == Scenario()
+    assert Scenario.scaled(10_000, sensing_radius=20.0).sensing_radius == 20.0
+    with pytest.raises(ValueError, match="n"):
+        Scenario.scaled(0)
+
+
+@pytest.mark.parametrize("name,expected", [
+    ("scaled_1000.toml", lambda: Scenario.scaled(1000)),
+    ("scaled_10000.toml", lambda: Scenario.scaled(10_000, sensing_radius=20.0)),
+])
+def test_scenario_files_equal_the_constructor(name, expected):
+    assert load_scenario(ROOT / "scenarios" / name) == expected()
+
+
+# ------------------------------------------------------------------------- hex layouts
+def _plain_hex(sc, n):
+    return hex_layout(sc, n, offsets=1, rotations=1)
+
+
+def _searched_hex(sc, n):
+    from planner.layouts.lattice import HEX_OFFSETS, HEX_ROTATIONS
+
+    return hex_layout(sc, n, offsets=HEX_OFFSETS, rotations=HEX_ROTATIONS)
+
+
+def test_hex_default_searches_from_the_threshold_only():
+    from planner.layouts.lattice import HEX_SEARCH_FROM_N
+
+    sc = Scenario()
+    for n in (20, HEX_SEARCH_FROM_N - 1):
+        np.testing.assert_array_equal(hex_layout(sc, n).slots_plane, _plain_hex(sc, n).slots_plane)
+    for n in (HEX_SEARCH_FROM_N, 100):
+        np.testing.assert_array_equal(hex_layout(sc, n).slots_plane,
+                                      _searched_hex(sc, n).slots_plane)
+
+
+def test_hex_never_worse_than_the_plain_lattice_and_feasible():
+    sc = Scenario()
+    sep = 2 * sc.safety_radius
+    improved = 0
+    for n in list(range(1, 61)) + [97, 200, 333]:
+        plain, best = _plain_hex(sc, n), _searched_hex(sc, n)
+        assert best.n == n
+        r_plain = enclosing_radius(plain.slots_plane, sc.safety_radius)
+        r_best = enclosing_radius(best.slots_plane, sc.safety_radius)
+        assert r_best <= r_plain + 1e-12
+        if r_best >= r_plain - 1e-9:  # not strictly better: the plain lattice is kept
+            np.testing.assert_array_equal(best.slots_plane, plain.slots_plane)
+        else:
+            improved += 1
+        if n >= 2:
+            assert cdist(best.slots_plane, best.slots_plane)[np.triu_indices(n, 1)].min() \
+                >= sep * (1 - 1e-12)
+        assert sc.altitude(best.slots_plane).min() >= sc.min_altitude - 1e-9
+    assert improved >= 30  # e.g. n = 20: 12.58 -> 11.10 m
+
+
+def test_hex_seven_keeps_the_centre_and_hexagon():
+    sc = Scenario()
+    np.testing.assert_array_equal(_searched_hex(sc, 7).slots_plane,
+                                  _plain_hex(sc, 7).slots_plane)
+
+
+def test_hex_large_n_is_fast_and_feasible():
+    import time
+
+    sc = Scenario.scaled(10_000)
+    t0 = time.perf_counter()
+    lay = hex_layout(sc, 10_000)
+    assert time.perf_counter() - t0 < 20.0
+    from scipy.spatial import cKDTree
+
+    assert len(cKDTree(lay.slots_plane).query_pairs(4.0 * (1 - 1e-9))) == 0
+    assert sc.altitude(lay.slots_plane).min() >= sc.min_altitude - 1e-9
+    assert enclosing_radius(lay.slots_plane, 2.0) <= enclosing_radius(
+        _plain_hex(sc, 10_000).slots_plane, 2.0) + 1e-12
+
+
+# -------------------------------------------------------------------- sparse assignment
+def _sos(p, q, a):
+    return float(np.sum((p - q[a]) ** 2))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_sparse_sum_of_squares_equals_dense_at_200(seed):
+    rng = np.random.default_rng(seed)
+    p = rng.uniform(-100, 100, (200, 3))
+    q = rng.uniform(0, 40, (200, 3))
+    info = {}
+    a = min_sum_squares_assignment_sparse(p, q, info=info)
+    b = min_sum_squares_assignment(p, q)
+    assert sorted(a.tolist()) == list(range(200))
+    assert _sos(p, q, a) == pytest.approx(_sos(p, q, b), rel=1e-12, abs=1e-9)
+    assert info["fallback"] is False and info["gap"] <= 1e-9 * _sos(p, q, a)
+
+
+def test_sparse_sum_of_squares_on_the_scaled_engagement():
+    n = 300
+    sc = Scenario.scaled(n)
+    p = sample_starts(sc, n, 0, 1)[0]
+    q = hex_layout(sc, n).slots_world
+    info = {}
+    a = min_sum_squares_assignment_sparse(p, q, info=info)
+    np.testing.assert_array_equal(a, min_sum_squares_assignment(p, q))
+    assert info["fallback"] is False
+
+
+def test_sparse_sum_of_squares_grows_k_and_falls_back():
+    # every UAV far on one side: its nearest slots are the same few, so k = 1 has no
+    # full matching and must grow
+    q = np.column_stack([np.arange(8) * 4.0, np.zeros(8), np.zeros(8)])
+    p = np.column_stack([np.full(8, -500.0), np.arange(8) * 0.5, np.zeros(8)])
+    info = {}
+    a = min_sum_squares_assignment_sparse(p, q, k=1, info=info)
+    assert _sos(p, q, a) == pytest.approx(_sos(p, q, min_sum_squares_assignment(p, q)),
+                                          rel=1e-12)
+    assert info["k"] > 1 or info["fallback"]
+    info = {}
+    a = min_sum_squares_assignment_sparse(p[:3], q[:3], k=4, info=info)  # k >= n: dense
+    assert info["fallback"] == "k reached n"
+    np.testing.assert_array_equal(a, min_sum_squares_assignment(p[:3], q[:3]))
+
+
+# ------------------------------------------------------------ sparse bottleneck and bounds
+def _steps_fn(sc):
+    return lambda d: rest_to_rest_steps(d, dt=sc.dt, v_max=sc.v_max, a_max=sc.a_max,
+                                        arrive_tol=sc.arrive_tolerance)
+
+
+@pytest.mark.parametrize("n,seed", [(200, 0), (200, 1), (300, 2)])
+def test_sparse_bottleneck_equals_dense(n, seed):
+    sc = Scenario.scaled(n)
+    p = sample_starts(sc, n, seed, 1)[0]
+    q = hex_layout(sc, n).slots_world
+    f = _steps_fn(sc)
+    dense = f(cdist(p, q))
+    a, value = LevelGraph(p, q, f, k=4).bottleneck()
+    _, dense_value = bottleneck_assignment(dense)
+    assert value == dense_value
+    assert sorted(a.tolist()) == list(range(n))
+    assert dense[np.arange(n), a].max() == value
+    for level in (value - 30, value - 5, value - 1, value):  # certified matchings
+        g = LevelGraph(p, q, f, k=2)
+        from planner.bounds.coverage_time import matching_size
+
+        assert g.matching_size(level) == matching_size(dense <= level)
+
+
+def test_rest_makespan_sparse_equals_dense_at_300():
+    n = 300
+    sc = Scenario.scaled(n)
+    p = sample_starts(sc, n, 0, 1)[0]
+    q = hex_layout(sc, n).slots_world
+    sparse = rest_makespan_for(sc, p, q, method="sparse")
+    dense = rest_makespan_for(sc, p, q, method="dense")
+    assert sparse.steps == dense.steps and sparse.time_s == dense.time_s
+    assert sparse.pair_steps is None
+    assert np.max(sparse.times_s) == sparse.time_s
+    assert sorted(sparse.assignment.tolist()) == list(range(n))
+    assert rest_makespan_for(sc, p, q).pair_steps is not None  # auto: dense at this size
+
+
+def test_coverage_time_sparse_equals_dense_at_300():
+    n = 300
+    sc = Scenario.scaled(n)
+    p = sample_starts(sc, n, 1, 1)[0]
+    q = hex_layout(sc, n).slots_world
+    a = coverage_time_bound(sc, p, q, method="sparse")
+    b = coverage_time_bound(sc, p, q, method="dense")
+    np.testing.assert_array_equal(a.steps, b.steps)
+    np.testing.assert_array_equal(a.counts, b.counts)
+    assert a.full_time_s == b.full_time_s == rest_makespan_for(sc, p, q).time_s
+
+
+def test_method_is_checked():
+    sc = Scenario()
+    p = sample_starts(sc, 5, 0, 1)[0]
+    with pytest.raises(ValueError, match="method"):
+        rest_makespan_for(sc, p, hex_layout(sc, 5).slots_world, method="fast")
+    assert math.isfinite(rest_makespan_for(sc, p, hex_layout(sc, 5).slots_world).time_s)
