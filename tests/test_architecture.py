@@ -53,4 +53,6 @@ def test_no_source_cites_the_private_spec():
                  for p in _sources(pkg) if "SPEC §" in p.read_text(encoding="utf-8")
                  and p.name != "test_architecture.py"]
     assert not offenders
-    assert "../shared" not in (ROOT / "README.md").read_text(encoding="utf-8")
+    # the docs a clone reads point at nothing outside the repository
+    for doc in ("README.md", "docs/model.md"):
+        assert "../" not in (ROOT / doc).read_text(encoding="utf-8"), doc
