@@ -11,7 +11,7 @@ import pytest
 from baselines.registry import make_law
 from planner.executor.engine import run
 from planner.executor.laws import BoundLaw
-from planner.executor.limiter import (braking_length, limit_velocity, segment_distance,
+from planner.executor.limiter import (braking_length, limit_velocity, segment_distance_pairs,
                                       stop_speed)
 from planner.model.rng import trial_rngs
 from planner.model.scenario import Scenario
@@ -40,7 +40,10 @@ def test_segment_distance_matches_brute_force():
     w[0, 4] = 2.5 * u[0, 4]  # parallel
     q[0, 5] = p[0, 5] + 0.3 * u[0, 5]  # collinear overlap
     w[0, 5] = u[0, 5]
-    d = segment_distance(p, u, q, w)
+    bi, ii, jj = np.meshgrid(np.arange(batch), np.arange(n), np.arange(n), indexing="ij")
+    d = segment_distance_pairs(p[bi, ii].reshape(-1, 3), u[bi, ii].reshape(-1, 3),
+                               q[bi, jj].reshape(-1, 3), w[bi, jj].reshape(-1, 3))
+    d = d.reshape(batch, n, n)
     for b in range(batch):
         for i in range(n):
             for j in range(n):
@@ -167,19 +170,6 @@ def test_filter_default_per_law_and_override(algorithm, default):
     res = run(SC, 4, trial_rngs(0, 4, 1), law=make_law(algorithm), horizon_s=0.5,
               safety_filter=not default)
     assert res.safety is (not default)
-
-
-def test_pairwise_segment_distance_equals_the_dense_one():
-    from planner.executor.limiter import segment_distance_pairs
-
-    rng = np.random.default_rng(9)
-    p, u, q, w = (rng.normal(size=(1, 9, 3)) * 2 for _ in range(4))
-    u[0, :2] = 0.0
-    dense = segment_distance(p, u, q, w)[0]
-    i, j = np.meshgrid(np.arange(9), np.arange(9), indexing="ij")
-    pairs = segment_distance_pairs(p[0, i.ravel()], u[0, i.ravel()], q[0, j.ravel()],
-                                   w[0, j.ravel()])
-    assert np.allclose(pairs, dense.ravel(), atol=1e-7)
 
 
 @pytest.mark.parametrize("algorithm", ["hybrid", "planned-hex"])

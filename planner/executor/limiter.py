@@ -42,7 +42,8 @@ import numpy as np
 from planner.model.scenario import Scenario
 
 __all__ = ["clamp_velocity", "braking_length", "stop_speed", "arrival_guard", "landing",
-           "segment_distance", "segment_distance_pairs", "limit_velocity", "FILTER_MARGIN_M", "ARRIVE_BRAKE_FRACTION"]
+           "segment_distance_pairs", "limit_velocity", "FILTER_MARGIN_M",
+           "ARRIVE_BRAKE_FRACTION"]
 
 #: [m] a candidate corridor must clear others by d_safe plus this (floating-point slack)
 FILTER_MARGIN_M = 1e-6
@@ -122,44 +123,26 @@ def landing(pos: np.ndarray, vel: np.ndarray, v: np.ndarray, goal: np.ndarray,
     return np.where(land[..., None], u, v), land
 
 
-def segment_distance(p: np.ndarray, u: np.ndarray, q: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """Least distance ``(batch, n, n)`` between segments ``p_i + s u_i`` and ``q_j + t w_j``,
-    ``s, t in [0, 1]`` (closest points of two segments, clamped, as in Ericson, *Real-Time
-    Collision Detection*, 2005, §5.1.9). Inputs ``(batch, n, 3)``; every dot product is a
-    Gram-matrix entry, so no ``(batch, n, n, 3)`` array is built."""
-    centre = p.mean(axis=1, keepdims=True)
-    p, q = p - centre, q - centre
-    tr = np.swapaxes
-    a = np.sum(u * u, axis=-1)[:, :, None]
-    e = np.sum(w * w, axis=-1)[:, None, :]
-    b = u @ tr(w, 1, 2)
-    c = np.sum(u * p, axis=-1)[:, :, None] - u @ tr(q, 1, 2)  # u_i . (p_i - q_j)
-    f = p @ tr(w, 1, 2) - np.sum(w * q, axis=-1)[:, None, :]  # w_j . (p_i - q_j)
-    rr = (np.sum(p * p, axis=-1)[:, :, None] + np.sum(q * q, axis=-1)[:, None, :]
-          - 2.0 * (p @ tr(q, 1, 2)))
-    tiny = 1e-18
-    a_ok, e_ok = a > tiny, e > tiny
-    a_s, e_s = np.where(a_ok, a, 1.0), np.where(e_ok, e, 1.0)
-    denom = a * e - b * b
-    s = np.where(denom > 1e-12 * a * e + tiny,
-                 np.clip((b * f - c * e) / np.where(denom > 0, denom, 1.0), 0.0, 1.0), 0.0)
-    t = (b * s + f) / e_s
-    low, high = t < 0.0, t > 1.0
-    s = np.where(low, np.clip(-c / a_s, 0.0, 1.0), np.where(high, np.clip((b - c) / a_s,
-                                                                        0.0, 1.0), s))
-    t = np.clip(t, 0.0, 1.0)
-    # degenerate segments (points)
-    s = np.where(a_ok, s, 0.0)
-    t = np.where(a_ok, np.where(e_ok, t, 0.0), np.where(e_ok, np.clip(f / e_s, 0.0, 1.0), 0.0))
-    s = np.where(a_ok & ~e_ok, np.clip(-c / a_s, 0.0, 1.0), s)
-    d2 = rr + s * s * a + t * t * e + 2.0 * s * c - 2.0 * t * f - 2.0 * s * t * b
-    return np.sqrt(np.maximum(d2, 0.0))
-
-
 def _corridor(v: np.ndarray, length: np.ndarray) -> np.ndarray:
     """Corridor vectors ``v/|v| * length`` ``(batch, n, 3)`` (0 at rest)."""
     speed = np.linalg.norm(v, axis=-1)
     return v * (length / np.maximum(speed, 1e-300))[..., None]
+
+
+def _sweep(speed, sc: Scenario):
+    """``g(s) = s dt + L(s)`` [m]: one step at speed ``s``, then braking in line at
+    ``a_max`` — the length of a candidate's corridor."""
+    return speed * sc.dt + braking_length(speed, brake=sc.a_max, dt=sc.dt)
+
+
+def _candidate_corridor(c: np.ndarray, sc: Scenario) -> np.ndarray:
+    """The corridor vector of candidate velocities ``c`` ``(batch, n, 3)``."""
+    return _corridor(c, _sweep(np.linalg.norm(c, axis=-1), sc))
+
+
+def _clears_ground(pos: np.ndarray, u: np.ndarray, sc: Scenario) -> np.ndarray:
+    """``(batch, n)`` bool: the corridors ``pos -> pos + u`` stay at or above the clearance."""
+    return pos[..., 2] + np.minimum(u[..., 2], 0.0) >= sc.ground_clearance
 
 
 def limit_velocity(pos: np.ndarray, vel: np.ndarray, v_star: np.ndarray, hovering: np.ndarray,
@@ -186,40 +169,36 @@ def limit_velocity(pos: np.ndarray, vel: np.ndarray, v_star: np.ndarray, hoverin
     sc = scenario
     dt, a_max = sc.dt, sc.a_max
     v = np.where(hovering[..., None], 0.0, v_star)
+    land = None
     if goal is not None and own_goal is not None:
         active = own_goal & ~hovering
         v = arrival_guard(pos, v, goal, active, brake=ARRIVE_BRAKE_FRACTION * a_max, dt=dt)
         v, land = landing(pos, vel, v, goal, active, capture_radius=sc.arrive_tolerance,
                           capture_speed=sc.arrive_speed_tolerance, a_max=a_max, dt=dt)
     c = clamp_velocity(vel, v, a_max=a_max, v_max=sc.v_max, dt=dt)
-    if goal is not None and own_goal is not None and np.any(land):
+    if land is not None and np.any(land):
         c = np.where(land[..., None], v, c)  # exact: within both limits by construction
-    c_len = np.linalg.norm(c, axis=-1)
-    c_len = c_len * dt + braking_length(c_len, brake=a_max, dt=dt)
-    u = _corridor(c, c_len)
-    accept = pos[..., 2] + np.minimum(u[..., 2], 0.0) >= sc.ground_clearance
+    u = _candidate_corridor(c, sc)
+    accept = _clears_ground(pos, u, sc)
     speed = np.linalg.norm(vel, axis=-1)
     f = vel * (np.maximum(speed - a_max * dt, 0.0) / np.maximum(speed, 1e-300))[..., None]
     braked = np.zeros(pos.shape[0], dtype=np.int64)
-    n = pos.shape[1]
-    if filtered and n > 1:
+    if filtered and pos.shape[1] > 1:
         w = _corridor(vel, braking_length(speed, brake=a_max, dt=dt))
         need = sc.safe_distance + FILTER_MARGIN_M
         pairs = _near_pairs(pos, speed, sc, need, distance, hood)
-        bad = _conflicts(pos, u, w, u, need, pairs)
+        bad, hits = _conflicts(pos, u, w, u, need, pairs)
         first = ~bad
         if np.any(accept & bad):
             # second try for the UAVs refused: slide, i.e. drop the approach toward every
             # neighbour it conflicts with; checked against the others' final choices
             # (accepted: their candidate; refused: their slide or a brake inside w)
-            v2 = _slide(pos, v, bad, pairs, u, w, need)
-            c2 = clamp_velocity(vel, v2, a_max=a_max, v_max=sc.v_max, dt=dt)
-            c2_len = np.linalg.norm(c2, axis=-1)
-            u2 = _corridor(c2, c2_len * dt + braking_length(c2_len, brake=a_max, dt=dt))
+            c2 = clamp_velocity(vel, _slide(pos, v, hits), a_max=a_max, v_max=sc.v_max, dt=dt)
+            u2 = _candidate_corridor(c2, sc)
             retry = accept & bad
             u_other = np.where(retry[..., None], u2, u)
-            ground2 = pos[..., 2] + np.minimum(u2[..., 2], 0.0) >= sc.ground_clearance
-            ok2 = ~_conflicts(pos, u2, w, u_other, need, pairs) & ground2 & retry
+            ok2 = ~_conflicts(pos, u2, w, u_other, need, pairs)[0] & _clears_ground(pos, u2, sc)
+            ok2 &= retry
             c = np.where(ok2[..., None], c2, c)
             first |= ok2
         braked = np.sum(accept & ~first & np.any(c != f, axis=-1), axis=1)
@@ -233,9 +212,7 @@ def _near_pairs(pos, speed, sc, need, distance, hood=None):
     most ``min(v_max, |v_i| + a_max dt)``) is no longer than ``g = s dt + L(s)`` at that
     speed, so pairs farther apart than ``g_i + g_j + need`` cannot conflict. Pairs already
     closer than ``d_safe`` are exempt (docs/model.md §3.3)."""
-    dt, a_max = sc.dt, sc.a_max
-    top = np.minimum(sc.v_max, speed + a_max * dt)
-    reach = top * dt + braking_length(top, brake=a_max, dt=dt)
+    reach = _sweep(np.minimum(sc.v_max, speed + sc.a_max * sc.dt), sc)
     if hood is not None:
         # every near pair is within twice the trial's largest reach plus need
         b, i, j = hood.directed_pairs(2.0 * reach.max(axis=1) + need)
@@ -253,8 +230,9 @@ def _near_pairs(pos, speed, sc, need, distance, hood=None):
 
 
 def segment_distance_pairs(p, u, q, w) -> np.ndarray:
-    """Least distance ``(P,)`` between segments ``p_k + s u_k`` and ``q_k + t w_k`` (rows of
-    ``(P, 3)`` arrays); the same closest-point rule as :func:`segment_distance`."""
+    """Least distance ``(P,)`` between segments ``p_k + s u_k`` and ``q_k + t w_k``,
+    ``s, t in [0, 1]``, rows of ``(P, 3)`` arrays (closest points of two segments, clamped,
+    as in Ericson, *Real-Time Collision Detection*, 2005, §5.1.9)."""
     r = p - q
     a = np.einsum("ij,ij->i", u, u)
     e = np.einsum("ij,ij->i", w, w)
@@ -287,24 +265,21 @@ def _pair_conflicts(pos, u, w, u_other, need, pairs):
 
 
 def _conflicts(pos, u, w, u_other, need, pairs):
-    """``(batch, n)`` bool: UAV ``i``'s corridor ``u_i`` conflicts with some neighbour."""
+    """``(batch, n)`` bool: UAV ``i``'s corridor ``u_i`` conflicts with some neighbour; and
+    the conflicting pairs ``(b, i, j)`` themselves."""
     out = np.zeros(pos.shape[:2], dtype=bool)
-    if len(pairs[0]):
-        hit = _pair_conflicts(pos, u, w, u_other, need, pairs)
-        out[pairs[0][hit], pairs[1][hit]] = True
-    return out
-
-
-def _slide(pos, v, bad, pairs, u, w, need):
-    """``v_i`` less its approach speed toward each neighbour ``j`` it conflicts with."""
     b, i, j = pairs
-    keep = bad[b, i]
-    if np.any(keep):
-        b, i, j = b[keep], i[keep], j[keep]
-        hit = _pair_conflicts(pos, u, w, u, need, (b, i, j))
+    if len(b):
+        hit = _pair_conflicts(pos, u, w, u_other, need, pairs)
         b, i, j = b[hit], i[hit], j[hit]
-    else:
-        return v
+        out[b, i] = True
+    return out, (b, i, j)
+
+
+def _slide(pos, v, hits):
+    """``v_i`` less its approach speed toward each neighbour ``j`` of the conflicting pairs
+    ``hits``."""
+    b, i, j = hits
     d = pos[b, j] - pos[b, i]
     rel = np.einsum("ij,ij->i", v[b, i], d)
     coef = np.where(rel > 0, rel / np.maximum(np.einsum("ij,ij->i", d, d), 1e-12), 0.0)
