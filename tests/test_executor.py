@@ -41,8 +41,7 @@ def _assert_same(a, b, k_a=slice(None), k_b=slice(None)):
 
 # ------------------------------------------------------------------ stages on hand-built states
 RULES = DeployRules(t1=np.zeros(3), normal=np.array([1.0, 0, 0]), plane_tolerance=0.1,
-                    arrive_speed=0.5, dt=0.1,
-                    arrive_tolerance=0.1,
+                    dt=0.1,
                     candidates=np.array([[0.0, 0, 0], [0, 1, 0], [0, 5, 0], [0, 0, 6]]),
                     separation=4.0)
 

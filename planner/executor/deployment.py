@@ -54,8 +54,7 @@ class DeployRules:
     Attributes
     ----------
     t1, normal : (3,) float — anchor point [m] and unit normal of the intercept plane
-    plane_tolerance, arrive_tolerance : float, m — ``delta_plane`` and the hover radius
-    arrive_speed : float, m/s — the capture speed of the landing step
+    plane_tolerance : float, m — ``delta_plane``
     dt : float, s — the step (a UAV at rest moves less than ``LANDED_M`` in one)
     candidates : (M, 3) float, m — polar-grid candidate slots in choice order, world frame
     separation : float, m — ``2 R_s``, the least distance between occupied points
@@ -64,8 +63,6 @@ class DeployRules:
     t1: np.ndarray
     normal: np.ndarray
     plane_tolerance: float
-    arrive_tolerance: float
-    arrive_speed: float
     dt: float
     candidates: np.ndarray
     separation: float
@@ -75,10 +72,7 @@ class DeployRules:
         """The rules of ``scenario`` with the candidates of ``grid`` (default grid if None)."""
         grid = grid or PolarGrid()
         return cls(t1=scenario.t1, normal=scenario.normal,
-                   plane_tolerance=scenario.plane_tolerance,
-                   arrive_tolerance=scenario.arrive_tolerance,
-                   arrive_speed=scenario.arrive_speed_tolerance,
-                   dt=scenario.dt,
+                   plane_tolerance=scenario.plane_tolerance, dt=scenario.dt,
                    candidates=scenario.to_world(grid.candidates()),
                    separation=2 * scenario.safety_radius)
 
