@@ -201,11 +201,11 @@ def test_laws_hold_no_copy_of_the_limits():
 
 
 def test_bound_law_reads_the_scenario():
-    sc = Scenario(a_max=3.0, ground_brake=2.0, sensing_radius=7.0)
+    sc = Scenario(a_max=3.0, sensing_radius=7.0)
     bound = HybridLaw().bind(sc)
     assert isinstance(bound, BoundHybrid) and bound.scenario is sc
     assert bound.a_brake == pytest.approx(0.4 * 3.0)
-    assert bind_law(bound, Scenario(a_max=3.0, ground_brake=2.0, sensing_radius=7.0)) is bound
+    assert bind_law(bound, Scenario(a_max=3.0, sensing_radius=7.0)) is bound
     with pytest.raises(ValueError, match="different scenario"):
         bind_law(bound, SC)
     with pytest.raises(ValueError, match="law"):
@@ -225,7 +225,7 @@ def _ctx(pos, vel, target, hovering, n_uniforms=3):
 def test_braking_guard_decelerates_with_the_scenarios_a_max(a_max):
     """UAV 0 flies at 10 m/s at a hovering UAV 5.5 m ahead: its approach speed is capped at
     sqrt(2 (0.4 a_max) (5.5 - 1.5)); the other components are untouched."""
-    sc = Scenario(a_max=a_max, ground_brake=2.0)
+    sc = Scenario(a_max=a_max)
     ctx = _ctx([[0, 0, 0], [5.5, 0, 0]], [[10, 1, 0], [0, 0, 0]], [[100, 0, 0], [5.5, 0, 0]],
                [False, True])
     v = {}
@@ -253,9 +253,9 @@ def test_a_max_changes_the_run_and_bounds_every_step():
     """With a_max = 3 every step's velocity change (from the recorded positions) is at most
     a_max dt, except where a UAV settles on its slot or the ground guard raises v_z; the
     default a_max = 10 run has larger changes."""
-    slow = Scenario(a_max=3.0, ground_brake=2.0)
+    slow = Scenario(a_max=3.0)
     res = run(slow, 10, trial_rngs(3, 10, 2), record=True)
-    ref = run(Scenario(ground_brake=2.0), 10, trial_rngs(3, 10, 2), record=True)
+    ref = run(Scenario(), 10, trial_rngs(3, 10, 2), record=True)
     assert not np.array_equal(res.final_pos, ref.final_pos)
     dv, dv_ref = _velocity_changes(res), _velocity_changes(ref)
     assert len(dv) > 1000 and len(dv_ref) > 1000

@@ -72,12 +72,12 @@ def test_wrong_types_are_rejected_naming_the_field(field, value):
         Scenario(**{field: value})
 
 
-def test_ground_brake_must_be_below_a_max():
-    with pytest.raises(ValueError, match="ground_brake"):
-        Scenario(ground_brake=12.0)
-    # by default the ground guard brakes at half the vehicle's limit
-    assert Scenario().ground_brake == 5.0
-    assert Scenario(a_max=3.0).ground_brake == 1.5
+def test_a_max_alone_changes_a_scenario():
+    # no field is derived from a_max and frozen, so replace() sees the new limit everywhere
+    slow = Scenario().replace(a_max=3.0)
+    assert slow.a_max == 3.0 and slow == Scenario(a_max=3.0)
+    with pytest.raises(ValueError, match="ground_brake"):  # the old ground guard's field
+        Scenario(ground_brake=2.0)
 
 
 def test_from_dict_rejects_unknown_keys():

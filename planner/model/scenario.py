@@ -61,7 +61,6 @@ class Scenario:
     safe_distance: float = 2.0  # [m] d_safe, pair closer than this is a violation (docs/model.md §6)
     collide_distance: float = 0.5  # [m] d_collide, pair closer than this collides (docs/model.md §6)
     min_altitude: float = 1.0  # [m] lowest admissible slot altitude above ground z = 0
-    ground_brake: float | None = None  # [m/s^2] ground guard's deceleration; None: a_max / 2
     arrive_speed_tolerance: float = 0.5  # [m/s] capture speed: only a UAV this slow lands (docs/model.md §4)
     ground_clearance: float = 0.0  # [m] lowest altitude a UAV may fly at; below it is a contact
     start_separation: float | None = None  # [m] least distance of sampled starts; None: d_safe
@@ -71,10 +70,6 @@ class Scenario:
             object.__setattr__(self, name, checks.vec3(name, getattr(self, name)))
         for name in _POSITIVE:
             object.__setattr__(self, name, checks.positive(name, getattr(self, name)))
-        if self.ground_brake is None:
-            object.__setattr__(self, "ground_brake", 0.5 * self.a_max)
-        object.__setattr__(self, "ground_brake", checks.positive("ground_brake",
-                                                                 self.ground_brake))
         object.__setattr__(self, "min_altitude",
                            checks.positive("min_altitude", self.min_altitude, allow_zero=True))
         object.__setattr__(self, "ground_clearance",
@@ -88,10 +83,6 @@ class Scenario:
         object.__setattr__(self, "arrive_speed_tolerance",
                            checks.positive("arrive_speed_tolerance",
                                            self.arrive_speed_tolerance))
-        if self.ground_brake >= self.a_max:
-            raise ValueError(f"ground_brake ({self.ground_brake} m/s^2) must be below a_max "
-                             f"({self.a_max} m/s^2): the ground guard brakes within the "
-                             "vehicle's acceleration limit")
         if self.start_low[2] < self.ground_clearance:
             raise ValueError(f"start_low z must be >= ground_clearance "
                              f"({self.ground_clearance} m above the ground z = 0), "
