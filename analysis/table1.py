@@ -416,19 +416,7 @@ def _write_outputs(cfg: _Config, results, comp, wall_s: float, workers: int) -> 
 
 
 def main(argv: list[str] | None = None) -> int:
-    state: dict = {}
-    try:
-        return run_main(_parser(), lambda args: _main(args, state), argv)
-    except KeyboardInterrupt as exc:  # Ctrl-C: one line, status 130, the store resumable
-        import sys
-
-        runner = sys.modules.get("analysis.experiment.runner")  # loaded once work started
-        if runner is None:
-            print("interrupted; rerun the same command to resume", file=sys.stderr)
-            return 130
-        if not isinstance(exc, runner.Interrupted) and "chunks" in state:
-            exc = runner.Interrupted(*state["chunks"])
-        return runner.interrupted_exit(exc)
+    return run_main(_parser(), _main, argv)
 
 
 def _write_tables(cfg: _Config, comp, md_head: str) -> list[Path]:
@@ -458,10 +446,9 @@ def _check_resources(cfg, force: bool) -> None:
                          "fewer trials or smaller sizes, or give --force")
 
 
-def _main(args, state: dict) -> int:
-    import sys
+def _main(args) -> int:
 
-    from analysis.experiment.runner import default_workers, run_experiment
+    from analysis.experiment.runner import Interrupted, default_workers, run_experiment
 
     out = output_path("--out", args.out, directory=True)
     cfg = _Config(args.trials, args.sizes, args.algorithms, out, args.seed,
@@ -473,7 +460,16 @@ def _main(args, state: dict) -> int:
                              progress=cfg.progress, workers=workers, scenario=cfg.scenario,
                              on_failure="record")
     chunks = results.attrs.get("chunks_loaded", 0) + results.attrs.get("chunks_computed", 0)
-    state["chunks"] = (chunks, chunks)
+    try:
+        return _report(cfg, results, t0, workers)
+    except KeyboardInterrupt:  # while the report is written: every chunk is stored
+        raise Interrupted(chunks, chunks) from None
+
+
+def _report(cfg: _Config, results, t0: float, workers: int) -> int:
+    """Print and write the tables and figures of a finished experiment."""
+    import sys
+
     wall = time.perf_counter() - t0
     comp = compare(results)
     print(f"Table 1 — ours | paper ({CITATION}); {cfg.trials} trials per cell, "

@@ -84,3 +84,19 @@ def test_runner_raises_or_records_a_layout_failure(compact_fails, workers):
     assert set(df["algorithm"]) == {"hybrid"}
     (name, n, reason), = df.attrs["failed"]
     assert (name, n) == ("planned-compact", 5) and reason.startswith("NlpFailure: ")
+
+
+def test_ctrl_c_while_the_report_is_written_names_the_stored_chunks(tmp_path, capsys,
+                                                                    monkeypatch):
+    from analysis import table1
+
+    def interrupted_report(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(table1, "_report", interrupted_report)
+    argv = ["--trials", "2", "--sizes", "5", "--algorithms", "hybrid", "--no-progress",
+            "--out", str(tmp_path / "t1")]
+    assert table1.main(argv) == 130
+    err = capsys.readouterr().err
+    assert err.strip() == ("interrupted: 1 of 1 chunks stored; rerun the same command to "
+                           "resume")

@@ -68,8 +68,7 @@ from planner.model.scenario import Scenario
 from planner.plan import fly_plan
 
 __all__ = ["TIMING_COLUMNS", "KEY_COLUMNS", "ChunkRun", "Interrupted", "layout_slots",
-           "simulate_chunk", "run_experiment", "cell_means", "default_workers", "worker_pool",
-           "interrupted_exit"]
+           "simulate_chunk", "run_experiment", "cell_means", "default_workers", "worker_pool"]
 
 log = logging.getLogger(__name__)
 
@@ -351,16 +350,6 @@ class Interrupted(KeyboardInterrupt):
     def __str__(self) -> str:
         return (f"interrupted: {self.stored} of {self.total} chunks stored; rerun the same "
                 "command to resume")
-
-
-def interrupted_exit(exc: BaseException | None = None, *, file=None) -> int:
-    """Print the one line of an interrupted command on stderr and return 130 (the shell's
-    code for SIGINT). ``exc`` is the KeyboardInterrupt caught (its counts when it is an
-    :class:`Interrupted`)."""
-    line = str(exc) if isinstance(exc, Interrupted) else \
-        "interrupted; rerun the same command to resume"
-    print(line, file=file or sys.stderr, flush=True)
-    return 130
 
 
 @dataclass
