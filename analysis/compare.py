@@ -163,8 +163,12 @@ def layout_table(sizes, *, sigma: float = 5.0, seed: int = 0, budget=None,
     return table, layouts
 
 
+#: The layouts :func:`execution_table` flies by default (beside the online hybrid).
+EXECUTION_PLANS = ("hex", "compact", "capture")
+
+
 def execution_table(layouts: dict, sizes, *, trials: int = 10, seed: int = 0,
-                    plans=("hex", "compact", "capture"), scenario: Scenario | None = None,
+                    plans=EXECUTION_PLANS, scenario: Scenario | None = None,
                     progress: bool = False) -> pd.DataFrame:
     """The online hybrid and planned flight of each layout in ``plans``, for each ``N``.
 
@@ -368,13 +372,12 @@ def _check_work(args, sc) -> None:
                   trials_option="--trials", n_option="--sizes n =")
     except ValueError as exc:
         raise UsageError(str(exc)) from None
-    work = 4 * sum(args.trials * n * n * sc.arrive_steps for n in args.sizes)
-    from planner.resources import MAX_PAIR_STEPS
+    runs = 1 + len(EXECUTION_PLANS)  # the online hybrid and each planned layout
+    work = runs * sum(args.trials * n * n * sc.arrive_steps for n in args.sizes)
+    from planner.resources import check_work
 
-    if work > MAX_PAIR_STEPS and not args.force:
-        raise UsageError(f"--sizes/--trials: the execution rows are ~{work:.2g} UAV-pair-steps, "
-                         f"over the cap of {MAX_PAIR_STEPS:.0e}: fewer sizes or trials, or "
-                         "--force")
+    check_work(work, force=args.force, what="--sizes/--trials: the execution rows",
+               advice="fewer sizes or trials")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -170,7 +170,7 @@ def plot(rows: list[dict], scenario, path) -> None:
 def _check_work(args, scenario, sizes, boxes, algorithms) -> None:
     """Every box must be a valid scenario, each chunk must fit in memory and (without
     --force) the whole study must stay under the work cap, before any work."""
-    from planner.resources import MAX_PAIR_STEPS, check_layout_size, check_run
+    from planner.resources import check_layout_size, check_run, check_work
 
     for box in boxes:
         if BOXES[box] is not None:
@@ -184,11 +184,9 @@ def _check_work(args, scenario, sizes, boxes, algorithms) -> None:
     steps = scenario.arrive_steps
     check_run(min(args.chunk, args.trials), max(sizes), steps, force=True,
               trials_option="--chunk", n_option="--sizes n =")
-    work = len(boxes) * len(algorithms) * args.trials * sum(n * n for n in sizes) * steps
-    if work > MAX_PAIR_STEPS and not args.force:
-        raise UsageError(f"--sizes/--trials: the study is ~{work:.2g} UAV-pair-steps, over the "
-                         f"cap of {MAX_PAIR_STEPS:.0e}: fewer sizes, trials, boxes or "
-                         "algorithms, or --force")
+    check_work(len(boxes) * len(algorithms) * args.trials * sum(n * n for n in sizes) * steps,
+               force=args.force, what="--sizes/--trials: the study",
+               advice="fewer sizes, trials, boxes or algorithms")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -430,7 +430,7 @@ def _write_tables(cfg: _Config, comp, md_head: str) -> list[Path]:
 def _check_resources(cfg, force: bool) -> None:
     """Refuse, before any work, a sweep whose chunks would not fit in memory or whose total
     work is over the cap (:mod:`planner.resources`), naming ``--sizes`` and ``--trials``."""
-    from planner.resources import MAX_PAIR_STEPS, check_layout_size, check_run
+    from planner.resources import check_layout_size, check_run, check_work
 
     steps = cfg.scenario.arrive_steps
     planned = [a.layout_method for a in cfg.algorithms if a.planned]
@@ -439,11 +439,9 @@ def _check_resources(cfg, force: bool) -> None:
     for n in cfg.sizes:  # one chunk of at most 50 trials is simulated at a time
         check_run(min(cfg.trials, 50), n, steps, force=True, trials_option="--trials",
                   n_option="--sizes n =")
-    work = len(cfg.algorithms) * cfg.trials * steps * sum(n * n for n in cfg.sizes)
-    if not force and work > MAX_PAIR_STEPS:
-        raise ValueError(f"--trials {cfg.trials} over --sizes {','.join(map(str, cfg.sizes))} "
-                         f"is ~{work:.2g} UAV-pair-steps, over the cap of {MAX_PAIR_STEPS:.0e}: "
-                         "fewer trials or smaller sizes, or give --force")
+    check_work(len(cfg.algorithms) * cfg.trials * steps * sum(n * n for n in cfg.sizes),
+               force=force, what=f"--trials {cfg.trials} over --sizes "
+               f"{','.join(map(str, cfg.sizes))}", advice="fewer trials or smaller sizes")
 
 
 def _main(args) -> int:

@@ -35,7 +35,7 @@ from planner.model import checks
 
 __all__ = ["BASE_BYTES", "PAIR_BYTES", "UAV_BYTES", "TRAJECTORY_BYTES", "MAX_PAIR_STEPS",
            "MAX_STEPS", "RunCost", "run_cost", "available_bytes", "check_run", "max_trials",
-           "format_bytes", "MAX_LAYOUT_N", "MAX_NLP_N", "check_layout_size"]
+           "format_bytes", "MAX_LAYOUT_N", "MAX_NLP_N", "check_layout_size", "check_work"]
 
 BASE_BYTES = 100e6  #: [B] the process before any array (interpreter, numpy, scipy)
 PAIR_BYTES = 160.0  #: [B] per UAV pair per trial (measured 103..152)
@@ -181,6 +181,14 @@ def check_run(batch: int, n: int, steps: int, *, record: bool = False, force: bo
             f"(~30-80 min at 2e6-6e6 pair-steps/s): at most {trials_option} {max(fit, 0)} "
             "here, or give --force")
     return cost
+
+
+def check_work(pair_steps: float, *, force: bool, what: str, advice: str) -> None:
+    """Refuse (without ``force``) a job of more than :data:`MAX_PAIR_STEPS` UAV-pair-steps
+    in all: one line, ``what`` (naming the options) and ``advice``."""
+    if not force and pair_steps > MAX_PAIR_STEPS:
+        raise ValueError(f"{what} is ~{pair_steps:.2g} UAV-pair-steps, over the cap of "
+                         f"{MAX_PAIR_STEPS:.0e}: {advice}, or give --force")
 
 
 def check_layout_size(n: int, methods, *, force: bool = False, option: str = "--n") -> None:

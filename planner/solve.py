@@ -81,7 +81,7 @@ def _checked_outputs(args) -> None:
 def _checked_work(args, sc) -> None:
     """Scenario-dependent checks and the resource guards, before any work."""
     from planner.model import checks
-    from planner.resources import check_layout_size, check_run
+    from planner.resources import check_layout_size, check_run, check_work
 
     try:
         checks.sigma("sigma", args.sigma, sc.safety_radius)
@@ -95,13 +95,9 @@ def _checked_work(args, sc) -> None:
         sparse = all(uses_sparse(make_law(a), sc, args.n) for a in ("hybrid", "planned-hex"))
         cost = check_run(args.trials, args.n, sc.arrive_steps, force=True,
                          trials_option="--trials", n_option="--n", sparse=sparse)
-        from planner.resources import MAX_PAIR_STEPS
-
-        work = (1 + len(args.method or _METHODS)) * cost.pair_steps
-        if work > MAX_PAIR_STEPS and not args.force:
-            raise UsageError(f"--simulate --trials {args.trials} at --n {args.n}: the runs are "
-                             f"~{work:.2g} UAV-pair-steps, over the cap of "
-                             f"{MAX_PAIR_STEPS:.0e}: fewer trials, or --force")
+        check_work((1 + len(args.method or _METHODS)) * cost.pair_steps, force=args.force,
+                   what=f"--simulate --trials {args.trials} at --n {args.n}: the runs",
+                   advice="fewer trials")
 
 
 def _main(args) -> int:

@@ -9,7 +9,7 @@ last panel with every executor's mean; the threat's arrival is marked.
 
 from __future__ import annotations
 
-from planner.cli import (Parser, UsageError, add_force_option, add_scenario_option,
+from planner.cli import (Parser, add_force_option, add_scenario_option,
                          nonnegative_int, output_path, positive_int, run_main, scenario_from)
 
 __all__ = ["plot_coverage_time", "main"]
@@ -82,7 +82,7 @@ def plot_coverage_time(table, path, *, labels=None, title: str | None = None):
     flat[0].legend(fontsize=7, loc="upper left")
     last.legend(fontsize=7, loc="upper left")
     n = table.attrs.get("n")
-    fig.suptitle(title or f"Coverage over time against the coverage-over-time bound"
+    fig.suptitle(title or "Coverage over time against the coverage-over-time bound"
                  + (f", N = {n}" if n else "") + f" (dotted: {100 * HEX_DENSITY:.2f} % ceiling)",
                  fontsize=10)
     fig.tight_layout()
@@ -130,7 +130,7 @@ def _check_work(args, sc, algs) -> None:
     """Memory per executor run and (without --force) the total work, before any work."""
     from analysis.compare import COVERAGE_TIME_ALGORITHMS
     from baselines.registry import parse_algorithm
-    from planner.resources import MAX_PAIR_STEPS, check_layout_size, check_run
+    from planner.resources import check_layout_size, check_run, check_work
 
     algs = [parse_algorithm(a) for a in (algs or COVERAGE_TIME_ALGORITHMS)]
     planned = [a.layout_method for a in algs if a.planned]
@@ -138,10 +138,8 @@ def _check_work(args, sc, algs) -> None:
         check_layout_size(args.n, planned, force=args.force)
     check_run(args.trials, args.n, sc.arrive_steps, force=True, trials_option="--trials",
               n_option="--n")
-    work = len(algs) * args.trials * args.n ** 2 * sc.arrive_steps
-    if work > MAX_PAIR_STEPS and not args.force:
-        raise UsageError(f"--n/--trials: the runs are ~{work:.2g} UAV-pair-steps, over the cap "
-                         f"of {MAX_PAIR_STEPS:.0e}: fewer trials or UAVs, or --force")
+    check_work(len(algs) * args.trials * args.n ** 2 * sc.arrive_steps, force=args.force,
+               what="--n/--trials: the runs", advice="fewer trials or UAVs")
 
 
 def main(argv: list[str] | None = None) -> int:
