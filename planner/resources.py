@@ -146,7 +146,8 @@ def max_trials(n: int, steps: int, free: float, *, record: bool = False,
 
 def check_run(batch: int, n: int, steps: int, *, record: bool = False, force: bool = False,
               trials_option: str = "trials", n_option: str = "n",
-              free: float | None = None, sparse: bool = False) -> RunCost:
+              free: float | None = None, sparse: bool = False,
+              steps_option: str | None = None) -> RunCost:
     """Refuse a run that would not fit or (without ``force``) would run too long
     (``sparse``: the executor's sparse pair path, :data:`SPARSE_NEIGHBOURS`).
 
@@ -171,7 +172,8 @@ def check_run(batch: int, n: int, steps: int, *, record: bool = False, force: bo
             + (" + the trajectory" if record else "") + f"); this machine has "
             f"{format_bytes(free)} free: {advice}")
     if not force and cost.steps > MAX_STEPS:
-        raise ValueError(f"the run has {cost.steps} steps, over the cap of {MAX_STEPS} "
+        where = f"{steps_option}: " if steps_option else ""
+        raise ValueError(f"{where}the run has {cost.steps} steps, over the cap of {MAX_STEPS} "
                          "(shorten the horizon or raise dt; --force runs it anyway)")
     if not force and cost.pair_steps > MAX_PAIR_STEPS:
         fit = int(MAX_PAIR_STEPS // (max(n * n, n) * max(steps, 1)))

@@ -161,32 +161,21 @@ def _inputs(args):
 def _check_resources(args, scenario, n: int) -> None:
     """Refuse, before any work, a run that would not fit in memory or (without --force) run
     too long (:func:`planner.resources.check_run`)."""
-    import math
-
+    from baselines.registry import make_law
+    from planner.executor.engine import horizon_steps, uses_sparse
     from planner.resources import check_layout_size, check_run
 
     if args.plan is None and args.algorithm in ("planned-compact", "planned-hex"):
         check_layout_size(n, [args.algorithm.removeprefix("planned-")], force=args.force)
-    if args.horizon is None:
-        steps = scenario.arrive_steps
-    else:
-        steps = args.horizon / scenario.dt
-        if steps > 1e12:
-            raise UsageError(f"--horizon {args.horizon:g} s is {steps:.3g} steps of dt = "
-                             f"{scenario.dt:g} s (over 1e12)")
-        steps = int(math.ceil(steps - 1e-9))
-    from baselines.registry import make_law
-    from planner.executor.engine import uses_sparse
-
+    try:
+        steps = horizon_steps(scenario, args.horizon)
+    except ValueError as exc:
+        raise UsageError(f"--horizon: {exc}") from None
     default = "planned-hex" if args.plan is not None else "hybrid"
     sparse = uses_sparse(make_law(args.algorithm or default), scenario, n)
-    try:
-        check_run(args.trials, n, steps, record=bool(args.plot or args.save_trajectory),
-                  force=args.force, trials_option="--trials", n_option="--n", sparse=sparse)
-    except ValueError as exc:
-        if str(exc).startswith("the run has"):
-            raise UsageError(f"--horizon: {exc}") from None
-        raise
+    check_run(args.trials, n, steps, record=bool(args.plot or args.save_trajectory),
+              force=args.force, trials_option="--trials", n_option="--n", sparse=sparse,
+              steps_option="--horizon")
 
 
 def _main(args) -> int:

@@ -35,7 +35,8 @@ from planner.layouts.lattice import PolarGrid
 from planner.model import checks
 from planner.model.scenario import Scenario
 
-__all__ = ["Status", "Mode", "RunResult", "run", "uses_sparse", "EXECUTOR_VERSION"]
+__all__ = ["Status", "Mode", "RunResult", "run", "uses_sparse", "horizon_steps",
+           "EXECUTOR_VERSION"]
 
 #: Bump when a change of the executor changes any run's numbers (stored results then
 #: recompute: analysis.experiment.store puts it in every digest).
@@ -79,7 +80,8 @@ def uses_sparse(law, scenario: Scenario, n: int, pairs: str = "auto") -> bool:
     return _sparse_mode(pairs, n, bind_law(HybridLaw() if law is None else law, scenario))
 
 
-def _horizon_steps(scenario: Scenario, horizon_s) -> int:
+def horizon_steps(scenario: Scenario, horizon_s) -> int:
+    """Steps :func:`run` simulates for ``horizon_s`` [s] (``None``: until ``t_arrive``)."""
     if horizon_s is None:
         return scenario.arrive_steps
     horizon_s = checks.positive("horizon_s", horizon_s)
@@ -202,7 +204,7 @@ def run(scenario: Scenario, n: int, rngs: list[np.random.Generator], *,
     bound = bind_law(HybridLaw() if law is None else law, scenario)
     sparse = _sparse_mode(pairs, n, bound)
     rules = DeployRules.of(scenario, grid)
-    steps_total = _horizon_steps(scenario, horizon_s)
+    steps_total = horizon_steps(scenario, horizon_s)
     from planner.resources import check_run
 
     check_run(batch, n, steps_total, record=record, force=True,  # memory only: a CLI caps work
