@@ -49,31 +49,23 @@ MAX_REPEAT = 50
 def scaled_engagement(scenario, n: int):
     """The engagement of ``n`` UAVs: ``scenario`` itself up to :data:`REFERENCE_N`, above
     its start box with every edge times ``(n / 25)^(1/3)`` about the box's x, y centre and
-    lowest z (:meth:`Scenario.scaled` where it exists, the same rule otherwise)."""
+    lowest z (:meth:`Scenario.scaled`)."""
     if n <= REFERENCE_N:
         return scenario
-    scaled = getattr(type(scenario), "scaled", None)
-    if scaled is not None:
-        return scaled(n, scenario, reference_n=REFERENCE_N)
-    f = (n / REFERENCE_N) ** (1.0 / 3.0)
-    lo, hi = scenario.start_low, scenario.start_high
-    cx, cy = 0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])
-    ex, ey, ez = ((h - l) * f for l, h in zip(lo, hi))
-    return scenario.replace(start_low=(cx - 0.5 * ex, cy - 0.5 * ey, lo[2]),
-                            start_high=(cx + 0.5 * ex, cy + 0.5 * ey, lo[2] + ez))
+    return type(scenario).scaled(n, scenario, reference_n=REFERENCE_N)
 
 
 def growth_exponent(rows: list[dict]) -> float | None:
     """Least-squares slope of ``log s_per_trial_full`` against ``log n`` over the batch-1 rows
     that ran (None with fewer than two distinct ``n``)."""
+    import numpy as np
+
     pts = [(math.log(r["n"]), math.log(r["s_per_trial_full"])) for r in rows
            if r.get("batch") == 1 and r.get("s_per_trial_full")]
     if len({x for x, _ in pts}) < 2:
         return None
-    mx = sum(x for x, _ in pts) / len(pts)
-    my = sum(y for _, y in pts) / len(pts)
-    return (sum((x - mx) * (y - my) for x, y in pts)
-            / sum((x - mx) ** 2 for x, _ in pts))
+    x, y = np.array(pts).T
+    return float(np.polyfit(x, y, 1)[0])
 
 
 def mean_neighbours(points, radius: float) -> float:
@@ -86,13 +78,8 @@ def mean_neighbours(points, radius: float) -> float:
     return 2.0 * len(cKDTree(points).query_pairs(radius, output_type="ndarray")) / n
 
 
-def _engine_options() -> dict:
-    """``pairs='auto'`` where the executor has sparse pair lists, else nothing (dense)."""
-    import inspect
-
-    from planner.executor.engine import run
-
-    return {"pairs": "auto"} if "pairs" in inspect.signature(run).parameters else {}
+#: What the bench hands :func:`planner.executor.engine.run` besides the case (reported).
+ENGINE_OPTIONS = {"pairs": "auto"}
 
 
 def _case_steps(batch: int, n: int, full: int, max_pair_work: float) -> int:
@@ -126,7 +113,9 @@ def bench(cases=CASES, *, repeat: int = 3, max_pair_work: float = MAX_PAIR_WORK,
     from planner.resources import check_run
 
     base = scenario or Scenario()
-    options = _engine_options()
+    from planner.executor.engine import uses_sparse
+
+    options = ENGINE_OPTIONS
     todo = [c for c in cases if max_n is None or c[1] <= max_n]
     rows = []
     bar = tqdm(total=len(todo) + bool(loop), desc="bench", unit="case", disable=not progress)
@@ -139,7 +128,8 @@ def bench(cases=CASES, *, repeat: int = 3, max_pair_work: float = MAX_PAIR_WORK,
                "start_low": list(sc.start_low), "start_high": list(sc.start_high),
                "full_steps": full, "steps": steps, "extrapolated": steps < full}
         try:  # memory guard: the run's own estimate against this machine's free memory now
-            check_run(batch, n, steps, force=True, trials_option="batch", n_option="n")
+            check_run(batch, n, steps, force=True, trials_option="batch", n_option="n",
+                      sparse=uses_sparse(None, sc, n, **options))
         except ValueError as exc:
             row["skipped"] = " ".join(str(exc).split())
             rows.append(row)
