@@ -137,14 +137,10 @@ def trial_stats(values) -> dict:
 def _masked_min_pair(points: np.ndarray, mask: np.ndarray) -> np.ndarray:
     """Smallest distance between two masked points of each trial (NaN with fewer than two);
     a k-d tree per trial, so no ``(n, n)`` array."""
-    from planner.model.geometry import nearest_neighbour_distance
+    from planner.model.geometry import min_pair_distance
 
-    out = np.full(points.shape[0], np.nan)
-    for b in range(points.shape[0]):
-        p = points[b][mask[b]]
-        if len(p) >= 2:
-            out[b] = nearest_neighbour_distance(p).min()
-    return out
+    out = np.array([min_pair_distance(p[m]) for p, m in zip(points, mask)])
+    return np.where(np.isfinite(out), out, np.nan)
 
 
 def deployed_mask(result: RunResult) -> np.ndarray:
@@ -196,7 +192,7 @@ def run_metrics(result: RunResult) -> RunMetrics:
     pos = result.final_pos
     batch, n = result.batch, result.n
     on_plane = np.abs(sc.plane_offset(pos)) < sc.plane_tolerance
-    deployed = on_plane & (result.status == Status.HOVERING)
+    deployed = deployed_mask(result)  # hovering on the plane (a hover step is then set)
     plane = sc.to_plane(pos)
     area = union_area(np.where(deployed[..., None], plane, np.nan), r)
     on_area = union_area(np.where(on_plane[..., None], plane, np.nan), r)
@@ -228,7 +224,7 @@ def run_metrics(result: RunResult) -> RunMetrics:
         min_deployed_distance_m=_masked_min_pair(plane, deployed),
         mean_distance_t1_m=mean_d,
         enclosing_radius_m=encl,
-        **_barrier_metrics(result, deployed & (result.hover_step >= 0), plane),
+        **_barrier_metrics(result, deployed, plane),
         **_audit_metrics(result),
         wall_s=np.full(batch, result.wall_s / batch),
         cpu_s=np.full(batch, result.cpu_s / batch),
