@@ -211,10 +211,11 @@ def _main(args) -> int:
     if out is not None:
         import pandas as pd
 
-        from planner.io import write_json
+        from planner.io import atomic_write, write_json
 
         out.mkdir(parents=True, exist_ok=True)
-        pd.DataFrame(rows, columns=COLUMNS).to_csv(out / "safety.csv", index=False)
+        table = pd.DataFrame(rows, columns=COLUMNS)
+        atomic_write(out / "safety.csv", lambda p: table.to_csv(p, index=False), suffix=".csv")
         write_json(out / "safety.json", doc)
         plot(rows, scenario, out / "safety.png")
     emit(args.json, doc, lambda: format_rows(rows))
