@@ -167,6 +167,13 @@ def layout_table(sizes, *, sigma: float = 5.0, seed: int = 0, budget=None,
 EXECUTION_PLANS = ("hex", "compact", "capture")
 
 
+def _nanmean(values) -> float:
+    """Mean of the finite entries (NaN when there are none), without numpy's warning."""
+    v = np.asarray(values, float)
+    ok = np.isfinite(v)
+    return float(v[ok].mean()) if ok.any() else np.nan
+
+
 def execution_table(layouts: dict, sizes, *, trials: int = 10, seed: int = 0,
                     plans=EXECUTION_PLANS, scenario: Scenario | None = None,
                     progress: bool = False) -> pd.DataFrame:
@@ -174,7 +181,9 @@ def execution_table(layouts: dict, sizes, *, trials: int = 10, seed: int = 0,
 
     One row per (n, plan): means over ``trials`` of achieved coverage at ``t_arrive``,
     deployed count, last-hover time and the makespan lower bound (planned rows; for the online
-    hybrid the bound to the slots it ended up using, where every UAV got one), collisions.
+    hybrid the bound to the slots it ended up using, where every UAV got one), collisions;
+    the time to the full barrier (mean over the ``full_barrier_trials`` trials where every UAV
+    deployed, NaN if none), the deployed count and coverage at the threat's arrival.
     """
     from analysis.execution import execute_plan
 
@@ -202,6 +211,10 @@ def execution_table(layouts: dict, sizes, *, trials: int = 10, seed: int = 0,
             "makespan_bound_s": float(np.mean(b[ok])) if ok.any() else np.nan,
             "time_over_bound": float(np.mean(t[ok] / b[ok])) if ok.any() else np.nan,
             "collisions": float(np.mean(ex.collisions)),
+            "time_to_full_barrier_s": _nanmean(ex.time_to_full_barrier_s),
+            "full_barrier_trials": int(np.isfinite(ex.time_to_full_barrier_s).sum()),
+            "deployed_at_arrival": float(np.mean(ex.deployed_at_arrival)),
+            "coverage_at_arrival_pct": float(np.mean(ex.coverage_at_arrival_pct)),
         })
     import pandas as pd
 

@@ -31,12 +31,17 @@ class PlanExecution:
     collisions: np.ndarray
     violations: np.ndarray
     filter_brakes: np.ndarray  # UAV-steps the safety filter made brake, per trial
+    time_to_full_barrier_s: np.ndarray  # NaN where the barrier was never complete
+    deployed_at_arrival: np.ndarray
+    coverage_at_arrival_pct: np.ndarray
 
     def to_dict(self) -> dict:
         """Per metric ``{"mean", "std", "defined", "values"}``, JSON-ready."""
         return {name: trial_stats(getattr(self, name))
                 for name in ("coverage_pct", "deployed", "last_hover_s", "makespan_bound_s",
-                             "collisions", "violations", "filter_brakes")}
+                             "collisions", "violations", "filter_brakes",
+                             "time_to_full_barrier_s", "deployed_at_arrival",
+                             "coverage_at_arrival_pct")}
 
 
 def execute_plan(scenario: Scenario, layout: Layout | None, n: int, *, trials: int,
@@ -64,4 +69,6 @@ def execute_plan(scenario: Scenario, layout: Layout | None, n: int, *, trials: i
         elif ok.sum() == n:
             bound[k] = rest_makespan_for(scenario, starts[k], used).time_s
     return PlanExecution(label, m.coverage_pct, m.deployed, m.last_hover_s, bound,
-                         m.collisions, m.violations, res.filter_brakes.astype(float))
+                         m.collisions, m.violations, res.filter_brakes.astype(float),
+                         m.time_to_full_barrier_s, m.deployed_at_arrival,
+                         m.coverage_at_arrival_pct)
