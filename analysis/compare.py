@@ -421,7 +421,8 @@ def _main(args) -> int:
                                   suffix=".csv"))
     files.append(write_json(out / "scenario.json", {"scenario": sc.to_dict(),
                                                     "seed": args.seed}))
-    files += [compare_plots.plot_coverage(lay_df, ex_df, out / "coverage_vs_n.png"),
+    files += [compare_plots.plot_coverage(lay_df, ex_df, out / "coverage_vs_n.png",
+                                         t_arrive=sc.t_arrive),
               compare_plots.plot_capture(cap_df, out / "capture_vs_sigma.png"),
               compare_plots.plot_makespan(ex_df, out / "makespan_vs_bound.png"),
               compare_plots.plot_gallery(sc, layouts, args.sizes, out / "layout_gallery.png")]

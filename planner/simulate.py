@@ -204,7 +204,7 @@ def _main(args) -> int:
     if args.plot:
         from analysis.figures.runs import plot_run
 
-        plot_run(result, args.plot, title=f"{label} N={n}")
+        plot_run(result, args.plot, title=label)
         print(f"figure: {args.plot}", file=sys.stderr)
     if args.save_trajectory:
         save_trajectory(result, args.save_trajectory)

@@ -15,6 +15,22 @@ from planner.layouts.base import altitude_halfplane  # noqa: E402
 __all__ = ["plot_layouts"]
 
 
+#: The threat crossing the plane at T1, into the page (mathtext circled times, as in the legend)
+_THREAT_MARKER = r"$\otimes$"
+
+
+def _layout_legend(fig) -> None:
+    """One legend below the panels, with the markers exactly as drawn."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    fig.legend(handles=[Patch(fc="tab:green", alpha=0.3, ec="k", lw=0.5, label="slot disk"),
+                       Line2D([], [], ls="", marker=_THREAT_MARKER, color="red", ms=9,
+                              label="threat at T1 (track into the page)"),
+                       Line2D([], [], ls="--", color="k", lw=1, label="min altitude")],
+               loc="lower center", ncol=3, fontsize=8, frameon=False)
+
+
 def plot_layouts(scenario, layouts: dict, path, *, cells: dict | None = None):
     """One panel per layout: disks, ``T1`` (the threat crosses the plane there, along the
     normal, i.e. into the page: ⊗), the minimum-altitude floor line, and optional Voronoi
@@ -27,6 +43,7 @@ def plot_layouts(scenario, layouts: dict, path, *, cells: dict | None = None):
     for ax, (name, L) in zip(axes[0], layouts.items()):
         draw_formation(ax, L.slots_plane, scenario.safety_radius,
                        cells=(cells or {}).get(name), b_down=bool(scenario.u_y[2] < 0),
+                       t1_marker=_THREAT_MARKER,
                        title=f"{name}: n={L.n}, "
                              f"R_encl={enclosing_radius(L.slots_plane, scenario.safety_radius):.2f} m")
         ax.set_xlim(-lim, lim)
@@ -35,10 +52,7 @@ def plot_layouts(scenario, layouts: dict, path, *, cells: dict | None = None):
         a = np.linspace(-lim, lim, 2)
         if abs(g[1]) > 1e-9:
             ax.plot(a, (h - g[0] * a) / g[1], "k--", lw=1)
-            ax.text(-lim * 0.95, (h - g[0] * -lim * 0.95) / g[1], "min altitude",
-                    fontsize=7, va="bottom")
-        ax.scatter([0], [0], marker="x", s=80, c="red", zorder=6)
-        ax.annotate("threat ⊗ at T1\n(track normal to plane)", (0, 0), xytext=(0.03, 0.03),
-                    textcoords="axes fraction", fontsize=7, color="red")
+    _layout_legend(fig)
     fig.suptitle("Barrier layouts on the intercept plane (plane coordinates about T1)")
+    fig.subplots_adjust(bottom=0.2)
     return save(fig, path)
