@@ -10,10 +10,10 @@ nbclient = pytest.importorskip("nbclient")
 NOTEBOOKS = sorted((Path(__file__).parents[1] / "notebooks").glob("*.ipynb"))
 
 
-def test_three_notebooks_exist():
-    assert [p.name for p in NOTEBOOKS] == ["01_reproduce_paper.ipynb",
-                                           "02_heuristic_vs_optimal.ipynb",
-                                           "03_threat_uncertainty.ipynb"]
+def test_the_notebooks_exist():
+    names = [p.name for p in NOTEBOOKS]
+    assert names[:3] == ["01_reproduce_paper.ipynb", "02_heuristic_vs_optimal.ipynb",
+                         "03_threat_uncertainty.ipynb"]
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
@@ -27,6 +27,12 @@ def test_notebook_runs_clean(path, monkeypatch, tmp_path):
     errors = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])
               if o.get("output_type") == "error"]
     assert not errors
+    # every notebook shows at least one figure, inline (an image in its outputs), and none
+    # goes through a temporary folder
+    images = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])
+              if "image/png" in o.get("data", {})]
+    assert images
+    assert not any("tempfile" in c.source for c in nb.cells if c.cell_type == "code")
     # the notebooks define no algorithm: no function or class definitions in code cells
     for c in nb.cells:
         if c.cell_type == "code":

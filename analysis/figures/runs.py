@@ -25,8 +25,11 @@ _STATUS_COLOURS = {
 }
 
 
-def save(fig, path) -> Path:
-    """Save ``fig`` to ``path`` (parents created) and close it."""
+def save(fig, path):
+    """Save ``fig`` to ``path`` (parents created), close it and return the path; with
+    ``path=None`` return the open figure instead (a notebook shows it inline)."""
+    if path is None:
+        return fig
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120, bbox_inches="tight")
