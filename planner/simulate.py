@@ -2,10 +2,11 @@
 plan, over many trials of one scenario.
 
 Prints mean ± std of every metric and the wall time per trial; optionally writes JSON, a
-figure (3D trajectories of trial 0 and its final formation with coverage disks) and, with
-``--save-trajectory FILE.npz``, every position of every trial (:func:`save_trajectory`). Trial ``k``
-of ``--seed s`` starts from the same positions as trial ``k`` of every other entry point
-(:func:`planner.model.rng.trial_rngs`).
+figure (3D trajectories of trial 0 and its final formation with coverage disks), with
+``--save-trajectory FILE.npz``, every position of every trial (:func:`save_trajectory`), and
+with ``--html FILE.html`` an interactive 3D page of trial 0 (:mod:`planner.export.html`).
+Trial ``k`` of ``--seed s`` starts from the same positions as trial ``k`` of every other
+entry point (:func:`planner.model.rng.trial_rngs`).
 """
 
 from __future__ import annotations
@@ -129,6 +130,9 @@ def _parser() -> Parser:
     p.add_argument("--save-trajectory", metavar="FILE.npz", default=None,
                    help="write every trial's positions (steps+1, trials, n, 3) [m], dt [s], "
                         "slots and hover steps as a NumPy .npz file")
+    p.add_argument("--html", metavar="FILE.html", default=None,
+                   help="write a self-contained interactive 3D page (plotly, no network) of "
+                        "trial 0: animated flight, coverage disks, threat track, hover text")
     add_force_option(p)
     return p
 
@@ -173,7 +177,8 @@ def _check_resources(args, scenario, n: int) -> None:
         raise UsageError(f"--horizon: {exc}") from None
     default = "planned-hex" if args.plan is not None else "hybrid"
     sparse = uses_sparse(make_law(args.algorithm or default), scenario, n)
-    check_run(args.trials, n, steps, record=bool(args.plot or args.save_trajectory),
+    check_run(args.trials, n, steps, record=bool(args.plot or args.save_trajectory
+                                                 or args.html),
               force=args.force, trials_option="--trials", n_option="--n", sparse=sparse,
               steps_option="--horizon")
 
@@ -184,6 +189,11 @@ def _main(args) -> int:
     if args.save_trajectory == "-":
         raise ValueError("--save-trajectory needs a file path, not '-'")
     output_path("--save-trajectory", args.save_trajectory)
+    if args.html == "-":
+        raise UsageError("--html needs a file path, not '-'")
+    output_path("--html", args.html)
+    if args.html is not None and not args.html.lower().endswith((".html", ".htm")):
+        raise UsageError(f"--html {args.html!r} must end in .html or .htm")
     scenario, n, seed, slots, algorithm = _inputs(args)
     if slots is not None and algorithm is not None and algorithm not in (
             "hybrid", "planned-compact", "planned-hex"):
@@ -193,7 +203,8 @@ def _main(args) -> int:
     t0 = time.perf_counter()
     result, metrics = simulate(scenario, algorithm, n, args.trials, seed,
                                horizon_s=args.horizon,
-                               record=bool(args.plot or args.save_trajectory), slots=slots)
+                               record=bool(args.plot or args.save_trajectory or args.html),
+                               slots=slots)
     wall = time.perf_counter() - t0
     label = algorithm or ("planned-hex" if slots is not None else "hybrid")
     doc = {"algorithm": f"{label} (from plan)" if slots is not None else label, "n": n,
@@ -209,6 +220,12 @@ def _main(args) -> int:
     if args.save_trajectory:
         save_trajectory(result, args.save_trajectory)
         print(f"trajectory: {args.save_trajectory}", file=sys.stderr)
+    if args.html:
+        from planner.export.html import write_html
+
+        write_html(result, args.html, title=f"{doc['algorithm']}, N = {n}, seed {seed}, "
+                   "trial 0")
+        print(f"view: {args.html}", file=sys.stderr)
     return 0
 
 

@@ -5,7 +5,10 @@ For ``n`` UAVs it computes every layout (``grid``, ``hex``, ``compact``, ``captu
 metrics, the bounds no layout or executor can beat (:func:`planner.plan.study_layouts`), and
 with ``--simulate`` the execution: the paper's online hybrid heuristic against planned flight
 of each layout. ``--save-plan`` writes one layout as a plan that ``planner.simulate --plan``
-flies.
+flies. ``--export DIR --origin LAT,LON,ALT`` writes that layout's per-UAV missions
+(QGroundControl ``.plan``, MAVLink ``.waypoints``), timed reference CSVs and the validation
+report of its flight (:mod:`planner.export.bundle`); ``--simulate --html FILE.html`` writes
+an interactive 3D view of that flight (:mod:`planner.export.html`).
 """
 
 from __future__ import annotations
@@ -54,10 +57,38 @@ def _parser() -> Parser:
                    help="write the plan of one layout (scenario, slots, assignment of trial "
                         "0's starts, bounds) for planner.simulate --plan")
     p.add_argument("--plan-method", choices=_METHODS, default=None,
-                   help="layout saved by --save-plan (default: compact if computed, else "
-                        "the first method)")
+                   help="layout saved by --save-plan, exported by --export and shown by "
+                        "--html (default: compact if computed, else the first method)")
+    p.add_argument("--export", metavar="DIR", default=None,
+                   help="write the plan-method layout's flight-stack files to DIR (needs "
+                        "--origin): per UAV a QGroundControl .plan, a QGC WPL 110 "
+                        ".waypoints and its timed reference CSV (t, x, y, z, lat, lon, alt), "
+                        "and report.md/report.png validating its flight through the "
+                        "executor (trial 0 of --seed), export.json last. DIR must be new, "
+                        "empty, or hold an earlier export: that export's files are replaced "
+                        "(and ones the new export does not write removed); any other "
+                        "non-empty folder is refused before any work")
+    p.add_argument("--origin", metavar="LAT,LON,ALT", type=_origin_arg, default=None,
+                   help="WGS-84 latitude and longitude [deg] and altitude [m, AMSL] of the "
+                        "local frame's origin (x east, y north, z up; the ground z = 0 "
+                        "passes through it), e.g. 47.397742,8.545594,488; for --export")
+    p.add_argument("--html", metavar="FILE.html", default=None,
+                   help="with --simulate: write a self-contained interactive 3D page "
+                        "(plotly, no network) of the plan-method layout's flight, trial 0")
     add_force_option(p)
     return p
+
+
+def _origin_arg(text: str):
+    """argparse type of ``--origin``: :func:`planner.export.geo.parse_origin`."""
+    import argparse
+
+    from planner.export.geo import parse_origin
+
+    try:
+        return parse_origin(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -76,6 +107,24 @@ def _checked_outputs(args) -> None:
     if args.plan_method and args.plan_method not in methods:
         raise ValueError(f"--plan-method {args.plan_method} is not among the methods computed "
                          f"({', '.join(methods)})")
+    if args.export is not None:
+        from planner.export.bundle import check_export_dir
+
+        if args.origin is None:
+            raise UsageError("--export needs --origin LAT,LON,ALT (where the local frame's "
+                             "origin lies on WGS-84)")
+        output_path("--export", args.export, directory=True)
+        check_export_dir(args.export, "--export")
+    elif args.origin is not None:
+        raise UsageError("--origin places the export on WGS-84: give it with --export DIR")
+    if args.html is not None:
+        if not args.simulate:
+            raise UsageError("--html needs --simulate (the page shows the simulated flight)")
+        if args.html == "-":
+            raise UsageError("--html needs a file path, not '-'")
+        output_path("--html", args.html)
+        if not args.html.lower().endswith((".html", ".htm")):
+            raise UsageError(f"--html {args.html!r} must end in .html or .htm")
 
 
 def _checked_work(args, sc) -> None:
@@ -170,21 +219,52 @@ def _execute(study, layout, trials: int) -> dict:
     return doc
 
 
+def _plan_method(args, study, option: str) -> str:
+    """The layout --save-plan, --export and --html use (--plan-method, else compact if
+    computed, else the first)."""
+    method = args.plan_method or ("compact" if "compact" in study.layouts
+                                  else next(iter(study.layouts), None))
+    if method is None:
+        raise ValueError(f"{option}: no layout was computed")
+    return method
+
+
 def _write(args, study, doc: dict) -> None:
     emit(args.json, doc,
          lambda: f"{format_report(doc)}\n\n(wall time {doc['wall_s']:.1f} s)")
     if args.save_plan:
-        method = args.plan_method or ("compact" if "compact" in study.layouts
-                                      else next(iter(study.layouts), None))
-        if method is None:
-            raise ValueError("--save-plan: no layout was computed")
+        method = _plan_method(args, study, "--save-plan")
         study.plan(method).save(args.save_plan)
         print(f"plan ({method}): {args.save_plan}", file=sys.stderr)
+    if args.export is not None or args.html is not None:
+        _write_flight(args, study)
     if args.plot:
         from analysis.figures.layouts import plot_layouts
 
         plot_layouts(study.scenario, study.layouts, args.plot)
         print(f"figure: {args.plot}", file=sys.stderr)
+
+
+def _write_flight(args, study) -> None:
+    """--export and --html: trial 0 of the plan-method layout, flown once with record."""
+    from planner.export.bundle import export_plan, fly_for_export
+
+    method = _plan_method(args, study, "--export" if args.export is not None else "--html")
+    plan = study.plan(method)
+    result = fly_for_export(plan)
+    if args.export is not None:
+        man = export_plan(plan, args.origin, args.export, result=result, label=method)
+        v = man["validation"]
+        print(f"export ({method}): {args.export}: {plan.n} .plan, {plan.n} .waypoints, "
+              f"{plan.n} reference CSVs, report.md/.png; minimum separation "
+              f"{v['min_separation_m']:.4f} m, max speed {v['max_speed_mps']:.2f} m/s",
+              file=sys.stderr)
+    if args.html is not None:
+        from planner.export.html import write_html
+
+        write_html(result, args.html,
+                   title=f"planned {method}, N = {plan.n}, seed {plan.seed}, trial 0")
+        print(f"view ({method}): {args.html}", file=sys.stderr)
 
 
 def _fmt(v, spec=".2f"):
