@@ -1,0 +1,428 @@
+"""UAV loss and re-planning for a planned flight (docs/model.md §10).
+
+The fault model: at time ``t_loss`` a set of UAVs is lost — named ones, ``k`` drawn at random
+per trial, or each UAV independently with probability ``rate`` — and drops out of the
+simulation (a lost UAV is no longer an obstacle: it is assumed to fall or to leave the
+airspace below the swarm). The survivors then
+
+1. **stop**: each brakes in line at ``a_max`` (what the safety filter's certificate keeps
+   admissible for every UAV at every step), so the re-plan starts from rest;
+2. **re-plan**: a barrier of ``m = n - lost`` slots is chosen between two candidates — a fresh
+   layout of the same method for ``m`` slots, and the ``m`` slots of the current layout
+   nearest ``T1`` (the current barrier with its outer slots given up) — whichever has the
+   smaller enclosing radius about ``T1`` (ties: the subset, which moves fewer UAVs);
+3. **re-assign**: lexicographically, first the fewest UAVs that must move (a UAV already at
+   rest on a slot of the new barrier may stay), then the least sum of squared distances —
+   one ``linear_sum_assignment`` on ``|p_i - q_j|^2 + M [|p_i - q_j| > tol]`` with ``M``
+   above any possible sum of squares;
+4. **fly** the new CAPT reference from rest behind the safety filter, until every survivor
+   hovers at rest on its slot (or a horizon).
+
+The lexicographic assignment is not the minimum-sum-of-squares one, so CAPT's separation
+argument does not cover the second flight; the safety filter's certificate does (no pair
+closer than ``d_safe`` at any instant), and the results count collisions and violations.
+
+:func:`fly_with_loss` is the Python API; ``python -m planner.simulate --lose K@T`` the CLI.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner.model import checks
+from planner.model.scenario import Scenario
+
+__all__ = ["LossModel", "parse_loss", "choose_lost", "replan_slots", "stay_assignment",
+           "BrakeLaw", "FaultResult", "fly_with_loss"]
+
+#: [m] a survivor this close to a slot of the new barrier counts as already on it
+STAY_TOLERANCE = 1e-6
+#: [s] most time one leg of the re-planned flight may take (it stops once all hover)
+LEG_HORIZON_S = 120.0
+#: detour plane's distance from the barrier plane, in units of ``d_safe``
+DETOUR_OFFSET = 2.0
+
+
+def _detour(scenario: Scenario, pos: np.ndarray, goals: np.ndarray):
+    """The waypoints of the three legs that take the movers around the barrier.
+
+    A UAV hovering on the barrier blocks every straight in-plane line between its neighbours
+    (they are ``2 R_s = d_safe`` apart), so a survivor that must move leaves the plane:
+    (1) to its own projection on the *detour plane*, ``DETOUR_OFFSET d_safe`` on the asset's
+    side of the barrier (where the swarm came from); (2) within the detour plane to the point
+    opposite its new slot; (3) along the normal onto the slot. Survivors that stay have
+    zero-length legs and hover throughout. Yields ``(trials, m, 3)`` waypoints per leg.
+    """
+    nrm = np.asarray(scenario.normal, float)
+    h = DETOUR_OFFSET * 2.0 * scenario.safety_radius
+    stays = np.linalg.norm(goals - pos, axis=-1) <= STAY_TOLERANCE
+    off = (scenario.plane_offset(pos) if pos.size else np.zeros(pos.shape[:-1]))
+    entry = pos + (h - off)[..., None] * nrm  # projection onto the detour plane
+    above = goals + h * nrm
+    for waypoints in (entry, above, goals):
+        yield np.where(stays[..., None], goals, waypoints)
+
+
+@dataclass(frozen=True)
+class LossModel:
+    """Which UAVs are lost, and when.
+
+    Exactly one of ``count``, ``uavs`` and ``rate`` is set.
+
+    Attributes
+    ----------
+    time_s : float, s — when the loss happens (>= 0)
+    count : int, optional — ``k`` UAVs drawn at random per trial
+    uavs : tuple of int, optional — these UAV indices, in every trial
+    rate : float in [0, 1), optional — each UAV lost independently with this probability
+    """
+
+    time_s: float
+    count: int | None = None
+    uavs: tuple[int, ...] | None = None
+    rate: float | None = None
+
+    def __post_init__(self) -> None:
+        checks.positive("loss time", self.time_s, allow_zero=True)
+        given = [x is not None for x in (self.count, self.uavs, self.rate)]
+        if sum(given) != 1:
+            raise ValueError("a loss names exactly one of: a count of random UAVs, a list "
+                             "of UAV indices, or a loss rate")
+        if self.count is not None:
+            object.__setattr__(self, "count", checks.count("loss count", self.count))
+        if self.uavs is not None:
+            uavs = tuple(checks.count("lost UAV index", u, minimum=0) for u in self.uavs)
+            if not uavs:
+                raise ValueError("lost UAVs: the list is empty")
+            if len(set(uavs)) != len(uavs):
+                raise ValueError(f"lost UAVs: {list(uavs)} names a UAV twice")
+            object.__setattr__(self, "uavs", uavs)
+        if self.rate is not None:
+            checks.in_range("loss rate", self.rate, 0.0, 1.0, high_open=True)
+
+    def check_against(self, n: int) -> None:
+        """``ValueError`` unless at least one of ``n`` UAVs can survive this loss."""
+        if self.count is not None and self.count >= n:
+            raise ValueError(f"loss count {self.count} must be below n = {n} (at least one "
+                             "UAV must survive)")
+        if self.uavs is not None:
+            bad = [u for u in self.uavs if u >= n]
+            if bad:
+                raise ValueError(f"lost UAVs: index {bad[0]} is not one of the n = {n} UAVs "
+                                 f"(0..{n - 1})")
+            if len(self.uavs) >= n:
+                raise ValueError(f"lost UAVs: all {n} UAVs named (at least one must "
+                                 "survive)")
+
+
+def parse_loss(text: str) -> LossModel:
+    """``K@T`` (``K`` random UAVs at ``T`` s), ``i,j,k@T`` given as ``#i,j,k@T`` (those UAV
+    indices) or ``P%@T`` (each UAV with probability ``P`` %), e.g. ``4@22``, ``#0,3@10``,
+    ``10%@5``."""
+    if not isinstance(text, str) or text.count("@") != 1:
+        raise ValueError(f"--lose: expected K@T, #i,j@T or P%@T (e.g. 4@22), got {text!r}")
+    what, when = (part.strip() for part in text.split("@"))
+    try:
+        t = float(when)
+    except ValueError:
+        raise ValueError(f"--lose: the time after '@' must be a number of seconds, got "
+                         f"{when!r}") from None
+    if not np.isfinite(t) or t < 0:
+        raise ValueError(f"--lose: the loss time must be finite and >= 0 s, got {when!r}")
+    try:
+        if what.startswith("#"):
+            return LossModel(t, uavs=tuple(int(u) for u in what[1:].split(",")))
+        if what.endswith("%"):
+            return LossModel(t, rate=float(what[:-1]) / 100.0)
+        k = float(what)
+        if k != int(k):
+            raise ValueError
+        return LossModel(t, count=int(k))
+    except ValueError as exc:
+        detail = str(exc) or f"{what!r} is not a count, #indices or a percentage"
+        raise ValueError(f"--lose: {detail}") from None
+
+
+def choose_lost(loss: LossModel, n: int, trials: int, rng: np.random.Generator) -> np.ndarray:
+    """``(trials, n)`` bool: the UAVs lost in each trial (``rng`` draws the random ones, trial
+    by trial in order). A rate that would lose every UAV of a trial spares the UAV with the
+    largest draw, so at least one survives."""
+    rng = checks.generator("rng", rng)
+    loss.check_against(n)
+    lost = np.zeros((trials, n), bool)
+    if loss.uavs is not None:
+        lost[:, list(loss.uavs)] = True
+    elif loss.count is not None:
+        for b in range(trials):
+            lost[b, rng.choice(n, size=loss.count, replace=False)] = True
+    else:
+        u = rng.random((trials, n))
+        lost = u < loss.rate
+        everyone = lost.all(axis=1)
+        lost[everyone, np.argmax(u[everyone], axis=1)] = False
+    return lost
+
+
+def _enclosing_radius(plane_points: np.ndarray, r: float) -> float:
+    return float(np.linalg.norm(plane_points, axis=1).max() + r)
+
+
+def replan_slots(scenario: Scenario, layout, m: int, *, budget=None, seed: int = 0):
+    """The barrier of ``m`` slots for the survivors of ``layout`` (module docstring, step 2).
+
+    Returns ``(slots_world (m, 3), how)`` with ``how`` ``"subset"`` or ``"fresh"``."""
+    from planner.layouts.build import build_layout
+
+    m = checks.count("survivors", m)
+    if m > layout.n:
+        raise ValueError(f"survivors ({m}) cannot exceed the layout's {layout.n} slots")
+    r = scenario.safety_radius
+    keep = np.argsort(np.linalg.norm(layout.slots_plane, axis=1), kind="stable")[:m]
+    subset_plane = layout.slots_plane[keep]
+    fresh = build_layout(scenario, layout.method, m, seed=seed, budget=budget)
+    if _enclosing_radius(fresh.slots_plane, r) < _enclosing_radius(subset_plane, r) - 1e-9:
+        return fresh.slots_world, "fresh"
+    return layout.slots_world[keep], "subset"
+
+
+def stay_assignment(positions: np.ndarray, slots_world: np.ndarray) -> np.ndarray:
+    """Lexicographic assignment (module docstring, step 3): ``(m,)`` slot index per survivor,
+    fewest moved first, then least sum of squared distances."""
+    from scipy.optimize import linear_sum_assignment
+    from scipy.spatial.distance import cdist
+
+    p = checks.finite_array("positions", positions, (3,))
+    q = checks.finite_array("slots_world", slots_world, (3,))
+    d2 = cdist(p, q, "sqeuclidean")
+    big = 1.0 + float(d2.sum())  # above any assignment's sum of squares
+    cost = d2 + big * (d2 > STAY_TOLERANCE ** 2)
+    rows, cols = linear_sum_assignment(cost)
+    out = np.empty(len(p), dtype=np.int64)
+    out[rows] = cols
+    return out
+
+
+@dataclass(frozen=True)
+class BrakeLaw:
+    """``v* = 0`` for every UAV: the limiter turns it into braking in line at ``a_max``
+    (the clamp of ``|dv| <= a_max dt`` along ``-v``) until rest. Behind the safety filter,
+    whose own fallback is that same brake."""
+
+    name: str = "brake"
+    n_uniforms: int = 0
+    safety_filter: bool = True
+
+    def bind(self, scenario: Scenario):
+        return _BoundBrake(self, scenario)
+
+
+def _bound_brake_class():
+    from planner.executor.laws import BoundLaw
+
+    class BoundBrake(BoundLaw):
+        @property
+        def pair_range(self) -> float:
+            return 0.0  # no pair force
+
+        def desired_velocity(self, ctx, state):
+            return np.zeros_like(ctx.vel), state
+
+    return BoundBrake
+
+
+def _BoundBrake(law, scenario):  # noqa: N802 - a class made on first use (lazy import)
+    return _bound_brake_class()(law, scenario)
+
+
+@dataclass(frozen=True)
+class FaultResult:
+    """A planned flight with a loss and its re-plan.
+
+    Attributes
+    ----------
+    before : RunResult — the flight of all ``n`` UAVs up to the loss
+    stop : RunResult or None — the survivors braking to rest (None: they were at rest)
+    legs : tuple of three RunResult — the survivors' re-planned flight from rest, around the
+        barrier (:func:`_detour`): off the plane, across, onto the new slots; each leg
+        starts where and when the previous one settled
+    lost : (trials, n) bool
+    survivors : (trials, m) int — the survivors' indices among the ``n``
+    replan : list of str — ``"subset"`` or ``"fresh"`` per trial
+    moved : (trials,) int — survivors that had to fly to a different slot
+    replan_s : (trials,) float, s — wall time of each trial's re-plan (layout + assignment;
+        reported, never used by the simulation)
+    t_loss : float, s
+    goals : (trials, m, 3) float, m — each survivor's slot in the new barrier
+    """
+
+    before: object
+    stop: object
+    legs: tuple
+    lost: np.ndarray
+    survivors: np.ndarray
+    replan: list
+    moved: np.ndarray
+    replan_s: np.ndarray
+    t_loss: float
+    goals: np.ndarray
+
+    @property
+    def after(self):
+        """The last leg: the survivors on their new slots."""
+        return self.legs[-1]
+
+    def leg_start_s(self) -> list[float]:
+        """[s] when each leg starts (after the braking and the legs before it)."""
+        dt = self.before.scenario.dt
+        t = self.t_loss + (0 if self.stop is None else self.stop.steps) * dt
+        out = []
+        for leg in self.legs:
+            out.append(t)
+            t += leg.steps * dt
+        return out
+
+    def deployed_at(self, time_s: float) -> np.ndarray:
+        """``(trials, m)`` bool: survivors at rest on their new slot at ``time_s`` [s]
+        (``time_s >= t_loss``). A survivor that stayed is on it from the loss on; a mover
+        from its hover step in the last leg."""
+        from planner.executor.state import Status
+
+        if time_s < self.t_loss:
+            raise ValueError(f"time_s {time_s:g} s is before the loss at {self.t_loss:g} s")
+        last = self.legs[-1]
+        t0 = self.leg_start_s()[-1]
+        before = np.take_along_axis(self.before.status, self.survivors, axis=1)
+        stayed = np.linalg.norm(self.legs[0].start - self.goals, axis=-1) <= STAY_TOLERANCE
+        stayed &= before == Status.HOVERING
+        hovered = (last.status == Status.HOVERING) & (last.hover_step >= 0)
+        arrived = hovered & (t0 + last.hover_step * last.scenario.dt <= time_s + 1e-9)
+        return stayed | arrived
+
+    def at_arrival(self, sigma: float) -> dict:
+        """Per trial at the threat's arrival ``t_arrive``, against the bounds for the ``m``
+        survivors: ``deployed``, ``coverage_pct`` (of the Voronoi reference of ``m``; the
+        deployed disks are disjoint, so their union is ``deployed pi R_s^2``),
+        ``capture`` (probability the crossing point ``~ N(0, sigma^2 I)`` falls in a
+        deployed disk), and the bounds ``coverage_bound_pct``, ``capture_bound``. A loss
+        after ``t_arrive`` leaves the barrier at arrival as the full swarm's, which is
+        reported for the survivors' slots only if they are the same; here it is NaN."""
+        from planner.bounds.geometry import capture_max, union_area_max
+        from planner.model.geometry import capture_prob, voronoi_reference
+
+        sc = self.before.scenario
+        m = self.survivors.shape[1]
+        r = sc.safety_radius
+        trials = len(self.survivors)
+        nan = np.full(trials, np.nan)
+        out = {"deployed": nan.copy(), "coverage_pct": nan.copy(), "capture": nan.copy(),
+               "coverage_bound_pct": 100 * union_area_max(m, r) / voronoi_reference(m, r),
+               "capture_bound": capture_max(m, r, sigma)}
+        if sc.t_arrive < self.t_loss:
+            return out
+        dep = self.deployed_at(sc.t_arrive)
+        plane = sc.to_plane(self.goals)
+        for b in range(trials):
+            out["capture"][b] = capture_prob(plane[b][dep[b]], r, sigma) if dep[b].any() \
+                else 0.0
+        out["deployed"] = dep.sum(axis=1).astype(float)
+        out["coverage_pct"] = 100 * out["deployed"] * np.pi * r ** 2 / voronoi_reference(m, r)
+        return out
+
+    def settled_s(self) -> np.ndarray:
+        """[s] per trial, when the last survivor hovered on its new slot (NaN if one never
+        did within the last leg's horizon)."""
+        from planner.executor.state import Status
+
+        last = self.legs[-1]
+        start = self.leg_start_s()[-1]
+        ok = (last.status == Status.HOVERING).all(axis=1)
+        t = start + np.where(last.hover_step >= 0, last.hover_step, 0).max(axis=1) * \
+            last.scenario.dt
+        return np.where(ok, t, np.nan)
+
+
+def fly_with_loss(scenario: Scenario, layout, rngs: list[np.random.Generator], loss: LossModel,
+                  *, loss_rng: np.random.Generator, horizon_s: float | None = None,
+                  budget=None, seed: int = 0, record: bool = False) -> FaultResult:
+    """Planned flight of ``layout`` with the loss ``loss`` and the survivors' re-plan
+    (module docstring). Every trial must lose the same number of UAVs (a count or named
+    UAVs; a rate runs one trial at a time).
+
+    Parameters
+    ----------
+    layout : Layout — the barrier the full swarm flies to
+    rngs : list of numpy.random.Generator — one per trial (starts, tie-breaks)
+    loss : LossModel
+    loss_rng : numpy.random.Generator — draws which UAVs are lost
+    horizon_s : float, optional — how long the survivors fly after the loss; default until
+        ``t_arrive`` plus the rest-to-rest time of the longest re-plan move, at least 60 s
+        (the run stops early once every survivor hovers)
+    """
+    from planner.executor.engine import run
+    from planner.executor.reference import straight_line_reference
+    from planner.executor.tracking import TrackingLaw
+    from planner.layouts.base import Layout
+    from planner.plan import fly_plan
+
+    if not isinstance(scenario, Scenario):
+        raise ValueError(f"scenario must be a Scenario, got {type(scenario).__name__}")
+    if not isinstance(layout, Layout):
+        raise ValueError(f"layout must be a Layout, got {type(layout).__name__}")
+    if not isinstance(loss, LossModel):
+        raise ValueError(f"loss must be a LossModel (parse_loss('4@22')), got {loss!r}")
+    n = layout.n
+    loss.check_against(n)
+    trials = len(rngs)
+    lost = choose_lost(loss, n, trials, loss_rng)
+    counts = lost.sum(axis=1)
+    if len(set(counts.tolist())) != 1:
+        raise ValueError("fly_with_loss: the trials lose different numbers of UAVs (a loss "
+                         "rate): run them one trial at a time")
+    m = n - int(counts[0])
+    t_loss = float(loss.time_s)
+    if t_loss > 0:
+        before, _ = fly_plan(scenario, layout.slots_world, rngs, horizon_s=t_loss,
+                             record=record)
+    else:  # lost before take-off: the survivors start from their start positions at rest
+        before, _ = fly_plan(scenario, layout.slots_world, rngs, horizon_s=scenario.dt,
+                             record=record)
+    survivors = np.stack([np.flatnonzero(~row) for row in lost])
+    take = survivors[..., None]
+    pos = np.take_along_axis(before.final_pos, take, axis=1)
+    vel = np.take_along_axis(before.final_vel, take, axis=1)
+    if t_loss == 0:
+        pos = np.take_along_axis(before.start, take, axis=1)
+        vel = np.zeros_like(pos)
+
+    stop = None
+    if np.any(vel != 0):  # brake in line to rest (module docstring, step 1), simulated
+        dec = scenario.a_max * scenario.dt
+        steps = int(np.ceil(float(np.linalg.norm(vel, axis=-1).max()) / dec - 1e-12)) + 1
+        stop = run(scenario, m, rngs, law=BrakeLaw(), starts=pos, velocities=vel, slots=pos,
+                   horizon_s=steps * scenario.dt, stop_when_settled=False, record=record)
+        pos = stop.final_pos
+        if np.any(np.abs(stop.final_vel) > 0):
+            raise RuntimeError("braking did not end at rest")  # guarded by the step count
+    goals = np.empty_like(pos)
+    how, moved, replan_s = [], np.zeros(trials, np.int64), np.zeros(trials)
+    for b in range(trials):  # one re-plan per trial (a planning step, not the executor's)
+        t0 = time.perf_counter()
+        slots, kind = replan_slots(scenario, layout, m, budget=budget, seed=seed)
+        assign = stay_assignment(pos[b], slots)
+        replan_s[b] = time.perf_counter() - t0
+        goals[b] = slots[assign]
+        how.append(kind)
+        moved[b] = int((np.linalg.norm(goals[b] - pos[b], axis=1) > STAY_TOLERANCE).sum())
+    legs = []
+    for waypoints in _detour(scenario, pos, goals):  # three legs, each from rest to rest
+        starts = pos
+        reference = straight_line_reference(scenario, starts, waypoints)
+        leg = run(scenario, m, rngs, law=TrackingLaw(), starts=starts, slots=waypoints,
+                  reference=reference, horizon_s=LEG_HORIZON_S, record=record)
+        legs.append(leg)
+        pos = leg.final_pos
+    return FaultResult(before, stop, tuple(legs), lost, survivors, how, moved, replan_s,
+                       t_loss, goals)

@@ -1,0 +1,87 @@
+"""UAV loss and re-planning (planner/faults.py, docs/model.md §10)."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+
+from planner.faults import (LossModel, choose_lost, parse_loss, replan_slots,
+                            stay_assignment)
+from planner.layouts.lattice import hex_layout
+from planner.model.geometry import min_pair_distance
+from planner.model.scenario import Scenario
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("4@22", LossModel(22.0, count=4)),
+    (" 1 @ 0 ", LossModel(0.0, count=1)),
+    ("#0,3@10.5", LossModel(10.5, uavs=(0, 3))),
+    ("10%@5", LossModel(5.0, rate=0.1)),
+])
+def test_parse_loss(text, expected):
+    assert parse_loss(text) == expected
+
+
+@pytest.mark.parametrize("text", ["4", "4@", "@3", "x@3", "4@-1", "4@nan", "1.5@3", "0@3",
+                                  "#@3", "#1,1@3", "#-1@3", "150%@2", "4@3@5", "-2@3"])
+def test_bad_loss_names_the_option(text):
+    with pytest.raises(ValueError, match="--lose"):
+        parse_loss(text)
+
+
+def test_loss_must_leave_a_survivor():
+    with pytest.raises(ValueError, match="below n = 5"):
+        LossModel(1.0, count=5).check_against(5)
+    with pytest.raises(ValueError, match="index 7"):
+        LossModel(1.0, uavs=(7,)).check_against(5)
+
+
+def test_choose_lost_counts_and_determinism():
+    loss = LossModel(3.0, count=4)
+    a = choose_lost(loss, 20, 50, np.random.default_rng(1))
+    b = choose_lost(loss, 20, 50, np.random.default_rng(1))
+    assert np.array_equal(a, b)
+    assert (a.sum(axis=1) == 4).all()
+    assert len({tuple(np.flatnonzero(r)) for r in a}) > 40  # draws differ between trials
+    named = choose_lost(LossModel(3.0, uavs=(2, 5)), 8, 3, np.random.default_rng(0))
+    assert (named.sum(axis=1) == 2).all() and named[:, [2, 5]].all()
+
+
+def test_rate_loss_is_a_bernoulli_draw_and_spares_one():
+    lost = choose_lost(LossModel(0.0, rate=0.3), 40, 500, np.random.default_rng(2))
+    assert abs(lost.mean() - 0.3) < 0.01  # 20000 draws: 4.5 standard errors is 0.0146
+    everyone = choose_lost(LossModel(0.0, rate=0.999), 3, 200, np.random.default_rng(3))
+    assert (everyone.sum(axis=1) <= 2).all()
+
+
+def test_stay_assignment_moves_the_fewest_then_the_least():
+    """Against brute force over every permutation: the fewest survivors off a slot, then the
+    least sum of squares among those assignments."""
+    rng = np.random.default_rng(4)
+    for _ in range(30):
+        q = rng.uniform(-10, 10, (6, 3))
+        p = q[rng.permutation(6)].copy()
+        moved = rng.random(6) < 0.5
+        p[moved] += rng.normal(0, 3, (int(moved.sum()), 3))
+        got = stay_assignment(p, q)
+        def key(perm):
+            d = np.linalg.norm(p - q[list(perm)], axis=1)
+            return (int((d > 1e-6).sum()), float((d ** 2).sum()))
+        best = min(itertools.permutations(range(6)), key=key)
+        assert key(tuple(got)) == pytest.approx(key(best))
+
+
+def test_replan_gives_a_disjoint_barrier_of_the_survivors():
+    sc = Scenario()
+    lay = hex_layout(sc, 20)
+    for m in (19, 16, 10, 1):
+        slots, how = replan_slots(sc, lay, m)
+        assert len(slots) == m and how in ("subset", "fresh")
+        if m > 1:
+            assert min_pair_distance(slots) >= 2 * sc.safety_radius * (1 - 1e-9)
+        # on the plane through T1
+        assert np.allclose(sc.plane_offset(slots), 0.0, atol=1e-9)
+    with pytest.raises(ValueError, match="survivors"):
+        replan_slots(sc, lay, 21)
