@@ -14,6 +14,7 @@ an interactive 3D view of that flight (:mod:`planner.export.html`).
 from __future__ import annotations
 
 import math
+import re
 import sys
 import time
 
@@ -71,7 +72,8 @@ def _parser() -> Parser:
     p.add_argument("--origin", metavar="LAT,LON,ALT", type=_origin_arg, default=None,
                    help="WGS-84 latitude and longitude [deg] and altitude [m, AMSL] of the "
                         "local frame's origin (x east, y north, z up; the ground z = 0 "
-                        "passes through it), e.g. 47.397742,8.545594,488; for --export")
+                        "passes through it), e.g. 47.397742,8.545594,488 or "
+                        "-33.8568,151.2153,5; for --export")
     p.add_argument("--html", metavar="FILE.html", default=None,
                    help="with --simulate: write a self-contained interactive 3D page "
                         "(plotly, no network) of the plan-method layout's flight, trial 0")
@@ -91,8 +93,23 @@ def _origin_arg(text: str):
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
+def _negative_origin(argv: list[str]) -> list[str]:
+    """``--origin -33.86,151.21,40`` as ``--origin=-33.86,151.21,40``: argparse would take a
+    value starting with ``-`` (a southern latitude) for an option and refuse it."""
+    out, k = [], 0
+    while k < len(argv):
+        if argv[k] == "--origin" and k + 1 < len(argv) and re.match(r"-\.?\d", argv[k + 1]):
+            out.append(f"--origin={argv[k + 1]}")
+            k += 2
+        else:
+            out.append(argv[k])
+            k += 1
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
-    return run_main(_parser(), _main, argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    return run_main(_parser(), _main, _negative_origin(argv))
 
 
 def _checked_outputs(args) -> None:

@@ -310,3 +310,14 @@ def test_export_folder_policy(tmp_path, capsys):
     assert len(list(out.glob("*.plan"))) == 4 and not (out / "uav_05.plan").exists()
     assert (out / "keep.txt").read_text() == "a file the export did not write"
     assert json.loads((out / "export.json").read_text())["n"] == 4
+
+
+def test_southern_and_western_origins_parse_as_given(tmp_path, capsys):
+    out = tmp_path / "south"
+    rc, cap = _solve(["--n", "4", "--method", "hex", "--export", str(out), "--origin",
+                      "-33.8568,-151.2153,5"], capsys)
+    assert rc == 0, cap.err
+    man = json.loads((out / "export.json").read_text())
+    assert (man["origin"]["lat_deg"], man["origin"]["lon_deg"]) == (-33.8568, -151.2153)
+    home = json.loads((out / "uav_00.plan").read_text())["mission"]["plannedHomePosition"]
+    assert abs(home[0] + 33.8568) < 0.01 and abs(home[1] + 151.2153) < 0.01

@@ -104,6 +104,7 @@ def export_plan(plan, origin, directory, *, result=None, waypoint_interval_s: fl
     elif result.trajectory is None or not np.array_equal(result.start[0], plan.starts):
         raise ValueError("result must be trial 0 of the plan flown with record=True "
                          "(fly_for_export)")
+    val = validate_flight(result, 0)  # before any file: a failure leaves the folder as it was
     sc = plan.scenario
     label = label or plan.layout.method.value
     width = max(2, len(str(plan.n - 1)))
@@ -117,7 +118,6 @@ def export_plan(plan, origin, directory, *, result=None, waypoint_interval_s: fl
         write_text(folder / f"{stem}.waypoints", waypoints_text(m))
         write_text(folder / f"{stem}_reference.csv", reference_csv(m))
         files += [f"{stem}.plan", f"{stem}.waypoints", f"{stem}_reference.csv"]
-    val = validate_flight(result, 0)
     title = f"Validation: planned {label}, N = {plan.n}, seed {plan.seed}"
     plot_validation(val, folder / "report.png", title=title)
     write_text(folder / "report.md",

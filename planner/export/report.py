@@ -98,17 +98,16 @@ def validate_flight(result, trial: int = 0) -> FlightValidation:
         raise ValueError("result has no trajectory: fly the plan with record=True")
     if not 0 <= int(trial) < result.batch:
         raise ValueError(f"trial must be in [0, {result.batch - 1}], got {trial}")
-    if result.n < 2:
-        raise ValueError("the validation needs at least two UAVs (a separation)")
     sc = result.scenario
     tr = result.trajectory[:, trial]  # (steps + 1, n, 3)
     steps = len(tr) - 1
     t = np.arange(steps + 1) * sc.dt
     i, j = np.triu_indices(result.n, 1)
-    sep = np.empty(steps + 1)
-    sep[0] = np.linalg.norm(tr[0][i] - tr[0][j], axis=1).min()
-    for k in range(1, steps + 1):  # per recorded step, not inside the executor
-        sep[k] = _segment_min(tr[k - 1], tr[k])
+    sep = np.full(steps + 1, np.inf)  # one UAV: no pair, no separation to keep
+    if result.n > 1:
+        sep[0] = np.linalg.norm(tr[0][i] - tr[0][j], axis=1).min()
+        for k in range(1, steps + 1):  # per recorded step, not inside the executor
+            sep[k] = _segment_min(tr[k - 1], tr[k])
     vel = np.concatenate([np.zeros((1, *tr.shape[1:])), np.diff(tr, axis=0) / sc.dt])
     speed = np.linalg.norm(vel, axis=-1).max(axis=1)
     accel = np.concatenate([[0.0], np.linalg.norm(np.diff(vel, axis=0), axis=-1)
