@@ -1,4 +1,4 @@
-"""From plan to flight stack (docs/model.md §10): the local frame on WGS-84 (:mod:`.geo`),
+"""From plan to flight stack (docs/model.md §11): the local frame on WGS-84 (:mod:`.geo`),
 per-UAV missions as QGroundControl ``.plan`` and MAVLink ``QGC WPL 110`` files with the timed
 reference as CSV (:mod:`.mission`), the validation report of the plan's flight through the
 executor (:mod:`.report`), the whole export folder (:mod:`.bundle`) and the interactive

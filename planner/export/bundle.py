@@ -1,5 +1,5 @@
 """The export folder of ``planner.solve --export DIR --origin LAT,LON,ALT`` (docs/model.md
-§10).
+§11).
 
 For a plan of ``n`` UAVs, ``DIR`` receives, with ``ii`` the UAV index (zero-padded):
 

@@ -1,4 +1,4 @@
-"""Georeferencing: the scenario's local frame placed on WGS-84 (docs/model.md §10).
+"""Georeferencing: the scenario's local frame placed on WGS-84 (docs/model.md §11).
 
 The local frame is **x east, y north, z up** (an East-North-Up tangent frame) with its origin
 on the ground at ``--origin LAT,LON,ALT``: the scenario's ground ``z = 0`` is the tangent plane

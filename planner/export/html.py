@@ -1,4 +1,4 @@
-"""Interactive 3D view of a recorded run: a self-contained plotly page (docs/model.md §10).
+"""Interactive 3D view of a recorded run: a self-contained plotly page (docs/model.md §11).
 
 ``planner.simulate --html FILE.html`` and ``planner.solve --simulate --html FILE.html`` write
 it. The page holds plotly.js itself (``include_plotlyjs=True``: it opens offline, about

@@ -1,4 +1,4 @@
-"""Per-UAV missions from a plan's time-parametrised reference (docs/model.md §10).
+"""Per-UAV missions from a plan's time-parametrised reference (docs/model.md §11).
 
 Each UAV of trial 0 of a :class:`~planner.plan.Plan` flies its straight CAPT line
 (:func:`planner.executor.reference.straight_line_reference`). Its mission is, in order:

@@ -1,0 +1,199 @@
+"""``python -m analysis.faults_study`` — the barrier at the threat's arrival after losing UAVs.
+
+For a planned hex barrier of ``--n`` UAVs, every combination of a number lost (``--lost``)
+and a loss time (``--times``) is flown over ``--trials`` trials with the survivors'
+re-plan of :mod:`planner.faults`. Reported per cell, against the bounds for the survivors:
+coverage and capture at ``t_arrive``, UAVs deployed at ``t_arrive``, when the re-formed
+barrier was complete, survivors that moved, collisions, safety-distance violations, and the
+largest speed and acceleration of any leg. Writes ``faults.csv``, ``faults.json`` and
+``faults.png`` (coverage and capture at arrival against the number lost, one line per loss
+time).
+"""
+
+from __future__ import annotations
+
+import time
+
+from planner.cli import (Parser, add_force_option, add_scenario_option, nonnegative_int,
+                         output_path, positive_float, positive_int, run_main, scenario_from)
+
+__all__ = ["main", "study", "plot"]
+
+
+def _ints(text: str) -> list[int]:
+    try:
+        vals = [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise ValueError(f"expected comma-separated whole numbers, got {text!r}") from None
+    if not vals or min(vals) < 1 or len(set(vals)) != len(vals):
+        raise ValueError(f"expected distinct whole numbers >= 1, got {text!r}")
+    return sorted(vals)
+
+
+def _times(text: str) -> list[float]:
+    import math
+
+    try:
+        vals = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise ValueError(f"expected comma-separated times [s], got {text!r}") from None
+    if not vals or any(not math.isfinite(v) or v < 0 for v in vals) \
+            or len(set(vals)) != len(vals):
+        raise ValueError(f"expected distinct finite times >= 0 s, got {text!r}")
+    return sorted(vals)
+
+
+def study(scenario, n: int, lost, times, *, trials: int, seed: int = 0, sigma: float = 5.0,
+          progress: bool = False):
+    """One row per (lost, time): means over ``trials`` (see the module docstring)."""
+    import numpy as np
+    import pandas as pd
+
+    from planner.faults import LossModel, fly_with_loss
+    from planner.layouts.lattice import hex_layout
+    from planner.model.rng import trial_rngs
+
+    layout = hex_layout(scenario, n)
+    cells = [(k, t) for k in lost for t in times]
+    for k, _ in cells:
+        LossModel(0.0, count=k).check_against(n)
+    if progress:
+        from tqdm import tqdm
+
+        cells = tqdm(cells, desc="loss cells", unit="cell")
+    rows = []
+    for k, t in cells:
+        loss_rng = np.random.default_rng([seed, k, int(round(t * 1000))])
+        res = fly_with_loss(scenario, layout, trial_rngs(seed, n, trials),
+                            LossModel(t, count=k), loss_rng=loss_rng)
+        arr = res.at_arrival(sigma)
+        runs = [res.before] + ([res.stop] if res.stop is not None else []) + list(res.legs)
+        settled = res.settled_s()
+        rows.append({
+            "n": n, "lost": k, "survivors": n - k, "loss_time_s": t, "trials": trials,
+            "coverage_at_arrival_pct": float(np.nanmean(arr["coverage_pct"]))
+            if np.isfinite(arr["coverage_pct"]).any() else np.nan,
+            "coverage_bound_pct": arr["coverage_bound_pct"],
+            "capture_at_arrival": float(np.nanmean(arr["capture"]))
+            if np.isfinite(arr["capture"]).any() else np.nan,
+            "capture_bound": arr["capture_bound"], "sigma_m": sigma,
+            "deployed_at_arrival": float(np.nanmean(arr["deployed"]))
+            if np.isfinite(arr["deployed"]).any() else np.nan,
+            "all_on_slots": bool(np.isfinite(settled).all()),
+            "reformed_s": float(np.nanmax(settled)) if np.isfinite(settled).any() else np.nan,
+            "moved": float(res.moved.mean()),
+            "braked": res.stop is not None,
+            "collisions": int(sum(int(r.collisions.sum()) for r in runs)),
+            "violations": int(sum(int(r.violations.sum()) for r in runs)),
+            "max_speed_mps": float(max(r.max_speed_mps.max() for r in runs)),
+            "max_accel_mps2": float(max(r.max_accel_mps2.max() for r in runs)),
+            "replan_ms": 1e3 * float(res.replan_s.mean()),
+        })
+    return pd.DataFrame(rows)
+
+
+def plot(df, path, *, t_arrive: float):
+    """Coverage and capture at ``t_arrive`` against the number lost, one line per loss time,
+    with the survivors' bounds."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from analysis.figures.runs import save
+
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11.5, 4.4))
+    times = sorted(df["loss_time_s"].unique())
+    colours = plt.cm.viridis([i / max(len(times) - 1, 1) for i in range(len(times))])
+    for t, c in zip(times, colours):
+        g = df[df["loss_time_s"] == t].sort_values("lost")
+        lab = f"lost at {t:g} s" + (" (after arrival)" if t > t_arrive else "")
+        a.plot(g["lost"], g["coverage_at_arrival_pct"], "-o", color=c, label=lab)
+        b.plot(g["lost"], g["capture_at_arrival"], "-o", color=c, label=lab)
+    g = df.drop_duplicates("lost").sort_values("lost")
+    a.plot(g["lost"], g["coverage_bound_pct"], "k--", lw=1, label="bound for the survivors")
+    b.plot(g["lost"], g["capture_bound"], "k--", lw=1, label="bound for the survivors")
+    n = int(df["n"].iloc[0])
+    a.set_title(f"(a) coverage at the threat's arrival (t = {t_arrive:.1f} s), N = {n}",
+                fontsize=9)
+    a.set_ylabel("coverage [% of the survivors' Voronoi reference]")
+    a.set_ylim(0, 100)
+    sigma = float(df["sigma_m"].iloc[0])
+    b.set_title(f"(b) capture at arrival, $\\sigma$ = {sigma:g} m", fontsize=9)
+    b.set_ylabel("P(crossing point in a deployed disk)")
+    b.set_ylim(0, 1.02)
+    for ax in (a, b):
+        ax.set_xlabel("UAVs lost")
+        ax.set_xticks(sorted(df["lost"].unique()))
+        ax.grid(alpha=0.3)
+    handles, labels = a.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 4), fontsize=8,
+               frameon=False)
+    fig.subplots_adjust(bottom=0.27, wspace=0.25)
+    return save(fig, path)
+
+
+def _parser():
+    p = Parser(prog="python -m analysis.faults_study",
+               description="Planned hex barrier with UAVs lost at given times: coverage and "
+                           "capture at the threat's arrival against the survivors' bounds, "
+                           "after the re-plan of planner.faults.")
+    p.add_argument("--n", type=positive_int, default=20, help="UAVs of the barrier")
+    p.add_argument("--lost", type=_ints, default="1,2,4,6,8",
+                   help="numbers of UAVs lost (comma-separated, each below --n)")
+    p.add_argument("--times", type=_times, default="10,22,35,48",
+                   help="loss times [s] (comma-separated)")
+    p.add_argument("--trials", type=positive_int, default=20, help="trials per cell")
+    p.add_argument("--seed", type=nonnegative_int, default=0, help="root seed")
+    p.add_argument("--sigma", type=positive_float, default=5.0,
+                   help="sigma [m] of the threat's crossing point, for capture")
+    p.add_argument("--out", default="results/faults", help="output folder")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_scenario_option(p)
+    add_force_option(p)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_main(_parser(), _main, argv)
+
+
+def _main(args) -> int:
+    from planner.io import atomic_write, write_json
+
+    out = output_path("--out", args.out, directory=True)
+    from planner.resources import check_layout_size, check_run, check_work
+
+    sc = scenario_from(args)
+    check_layout_size(args.n, ["hex"], force=args.force)
+    steps = sc.arrive_steps + 4 * int(120.0 / sc.dt)  # flight, braking and three legs at most
+    check_run(args.trials, args.n, steps, force=True, trials_option="--trials", n_option="--n")
+    check_work(len(args.lost) * len(args.times) * args.trials * args.n ** 2 * steps,
+               force=args.force, what="--lost/--times/--trials: the study",
+               advice="fewer cells or trials")
+    from planner.model import checks
+
+    checks.sigma("--sigma", args.sigma, sc.safety_radius)
+    for k in args.lost:
+        if k >= args.n:
+            raise ValueError(f"--lost: {k} is not below --n {args.n} (at least one UAV must "
+                             "survive)")
+    t0 = time.perf_counter()
+    df = study(sc, args.n, args.lost, args.times, trials=args.trials, seed=args.seed,
+               sigma=args.sigma, progress=not args.no_progress)
+    files = [atomic_write(out / "faults.csv", lambda p: df.to_csv(p, index=False),
+                          suffix=".csv"),
+             write_json(out / "faults.json", {"scenario": sc.to_dict(), "seed": args.seed,
+                                              "rows": df.to_dict(orient="records")}),
+             plot(df, out / "faults.png", t_arrive=sc.t_arrive)]
+    cols = ["lost", "loss_time_s", "coverage_at_arrival_pct", "coverage_bound_pct",
+            "capture_at_arrival", "capture_bound", "reformed_s", "moved", "collisions",
+            "violations"]
+    print(df[cols].round(3).to_string(index=False))
+    print(f"\nwrote {', '.join(str(f) for f in files)}\nwall time "
+          f"{time.perf_counter() - t0:.1f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
