@@ -49,15 +49,17 @@ DETOUR_OFFSET = 2.0
 def _detour(scenario: Scenario, pos: np.ndarray, goals: np.ndarray):
     """The waypoints of the three legs that take the movers around the barrier.
 
-    A UAV hovering on the barrier blocks every straight in-plane line between its neighbours
-    (they are ``2 R_s = d_safe`` apart), so a survivor that must move leaves the plane:
+    Hovering neighbours on the barrier are ``2 R_s`` apart (4 m by default), so a straight
+    in-plane line between two of them passes at most ``R_s`` from each: with the default
+    ``R_s = d_safe`` no margin is left, and the safety filter (which keeps ``d_safe`` plus
+    1e-6 m) stops the mover there. So a survivor that must move leaves the plane:
     (1) to its own projection on the *detour plane*, ``DETOUR_OFFSET d_safe`` on the asset's
     side of the barrier (where the swarm came from); (2) within the detour plane to the point
     opposite its new slot; (3) along the normal onto the slot. Survivors that stay have
     zero-length legs and hover throughout. Yields ``(trials, m, 3)`` waypoints per leg.
     """
     nrm = np.asarray(scenario.normal, float)
-    h = DETOUR_OFFSET * 2.0 * scenario.safety_radius
+    h = DETOUR_OFFSET * scenario.safe_distance
     stays = np.linalg.norm(goals - pos, axis=-1) <= STAY_TOLERANCE
     off = (scenario.plane_offset(pos) if pos.size else np.zeros(pos.shape[:-1]))
     entry = pos + (h - off)[..., None] * nrm  # projection onto the detour plane
