@@ -16,7 +16,9 @@ Computation returns pandas DataFrames; :mod:`analysis.figures.comparison` draws 
   slots; drawn by ``python -m analysis.figures.coverage_time``.
 
 CLI: ``python -m analysis.compare --sizes 5:50:5 --out DIR`` writes the tables (CSV) and
-figures (PNG).
+figures (PNG). With ``--scheduler local`` or ``--scheduler tcp://HOST:PORT`` the layout solves
+and the execution rows run on a ``dask.distributed`` cluster (one job each, seeded, so the
+tables are those of the default run); ``scheduler=`` of the table functions does the same.
 """
 
 from __future__ import annotations
@@ -24,10 +26,12 @@ from __future__ import annotations
 import argparse
 import os
 import time
+from contextlib import nullcontext
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from analysis.experiment.scheduler import add_scheduler_options, scheduler_from
 from planner.bounds import geometry as bounds
 from planner.cli import (Parser, UsageError, add_force_option, add_scenario_option,
                          nonnegative_int, output_path, positive_float, positive_int, run_main,
@@ -93,13 +97,19 @@ def _build_one(args):
         return exc
 
 
-def _build_all(sc, items, *, sigma, seed, budget, progress, workers=None):
-    """Layouts for ``items`` ``[(n, Method)]``, NLPs spread over worker processes (each solve
-    is seeded, so the result does not depend on the number of workers). A grid that cannot
-    hold ``n`` comes back as its :class:`LayoutInfeasible`."""
+def _build_all(sc, items, *, sigma, seed, budget, progress, workers=None, scheduler=None):
+    """Layouts for ``items`` ``[(n, Method)]``, NLPs spread over worker processes or, with
+    ``scheduler``, a Dask cluster (each solve is seeded, so the result does not depend on the
+    number of workers). A grid that cannot hold ``n`` comes back as its
+    :class:`LayoutInfeasible`."""
     from concurrent.futures import ProcessPoolExecutor
 
     jobs = [(sc, n, m, sigma, seed, budget) for n, m in items]
+    if scheduler is not None:
+        from analysis.experiment.runner import map_chunks
+
+        return map_chunks(_build_one, jobs, scheduler=scheduler, progress=progress,
+                          desc="layouts")
     workers = workers or min(os.cpu_count() or 1, 4)
     if workers > 1 and len(jobs) > 1:
         with ProcessPoolExecutor(max_workers=workers) as pool:
@@ -120,7 +130,7 @@ def _progress(it, on: bool, total: int, desc: str):
 
 def layout_table(sizes, *, sigma: float = 5.0, seed: int = 0, budget=None,
                  methods=tuple(Method), scenario: Scenario | None = None,
-                 progress: bool = False):
+                 progress: bool = False, scheduler=None):
     """Layouts for every ``N`` and method, with their metrics and bounds.
 
     Returns
@@ -128,6 +138,9 @@ def layout_table(sizes, *, sigma: float = 5.0, seed: int = 0, budget=None,
     table : DataFrame — one row per (n, method); methods the grid cannot hold get
         ``status = "infeasible"`` and NaN metrics
     layouts : dict ``{(n, method_value): Layout}``
+
+    ``scheduler`` (None, ``"local"``, ``"tcp://HOST:PORT"`` or a started
+    :class:`~analysis.experiment.scheduler.Scheduler`) runs the solves on a Dask cluster.
     """
     from analysis.voronoi import cell_stats
 
@@ -135,7 +148,8 @@ def layout_table(sizes, *, sigma: float = 5.0, seed: int = 0, budget=None,
     r = sc.safety_radius
     rows, layouts = [], {}
     items = [(n, Method(m)) for n in sizes for m in methods]
-    built = _build_all(sc, items, sigma=sigma, seed=seed, budget=budget, progress=progress)
+    built = _build_all(sc, items, sigma=sigma, seed=seed, budget=budget, progress=progress,
+                       scheduler=scheduler)
     for (n, m), lay in zip(items, built):
         ref = voronoi_reference(n, r)
         row = {"n": n, "method": m.value, "voronoi_reference_m2": ref,
@@ -176,7 +190,7 @@ def _nanmean(values) -> float:
 
 def execution_table(layouts: dict, sizes, *, trials: int = 10, seed: int = 0,
                     plans=EXECUTION_PLANS, scenario: Scenario | None = None,
-                    progress: bool = False) -> pd.DataFrame:
+                    progress: bool = False, scheduler=None) -> pd.DataFrame:
     """The online hybrid and planned flight of each layout in ``plans``, for each ``N``.
 
     One row per (n, plan): means over ``trials`` of achieved coverage at ``t_arrive``,
@@ -184,6 +198,7 @@ def execution_table(layouts: dict, sizes, *, trials: int = 10, seed: int = 0,
     hybrid the bound to the slots it ended up using, where every UAV got one), collisions;
     the time to the full barrier (mean over the ``full_barrier_trials`` trials where every UAV
     deployed, NaN if none), the deployed count and coverage at the threat's arrival.
+    With ``scheduler`` every row is one job on that Dask cluster.
     """
     from analysis.execution import execute_plan
 
@@ -192,12 +207,19 @@ def execution_table(layouts: dict, sizes, *, trials: int = 10, seed: int = 0,
     rows = []
     jobs = [(n, None) for n in sizes] + [(n, p) for n in sizes for p in plans
                                          if (n, p) in layouts]
-    if progress:
+    if scheduler is not None:
+        from analysis.experiment.runner import map_chunks
+
+        done = map_chunks(_execute_one, [(sc, layouts[(n, p)] if p else None, n, trials, seed)
+                                         for n, p in jobs],
+                          scheduler=scheduler, progress=progress, desc="execution")
+    elif progress:
         from tqdm import tqdm
 
         jobs = tqdm(jobs, desc="execution", unit="plan")
-    for n, p in jobs:
-        ex = execute_plan(sc, layouts[(n, p)] if p else None, n, trials=trials, seed=seed)
+    for i, (n, p) in enumerate(jobs):
+        ex = (done[i] if scheduler is not None else
+              execute_plan(sc, layouts[(n, p)] if p else None, n, trials=trials, seed=seed))
         t = ex.last_hover_s
         b = ex.makespan_bound_s
         ok = np.isfinite(b) & np.isfinite(t)
@@ -224,9 +246,17 @@ def execution_table(layouts: dict, sizes, *, trials: int = 10, seed: int = 0,
     return df.sort_values(["n", "plan"]).reset_index(drop=True)
 
 
+def _execute_one(job):
+    """One execution row's flights (a job of :func:`execution_table` on a scheduler)."""
+    from analysis.execution import execute_plan
+
+    sc, layout, n, trials, seed = job
+    return execute_plan(sc, layout, n, trials=trials, seed=seed)
+
+
 def capture_table(sizes, sigmas, *, seed: int = 0, budget=None,
                   scenario: Scenario | None = None, progress: bool = False,
-                  layouts: dict | None = None) -> pd.DataFrame:
+                  layouts: dict | None = None, scheduler=None) -> pd.DataFrame:
     """Capture probability of ``hex``, ``compact`` and ``capture`` layouts against the bound
     as ``sigma`` varies (``capture`` re-solved for each ``sigma``; ``hex`` and ``compact``
     taken from ``layouts`` ``{(n, method): Layout}`` where given)."""
@@ -237,13 +267,13 @@ def capture_table(sizes, sigmas, *, seed: int = 0, budget=None,
     need = [(n, m) for n in sizes for m in (Method.HEX, Method.COMPACT)
             if (n, m.value) not in fixed]
     for (n, m), lay in zip(need, _build_all(sc, need, sigma=5.0, seed=seed, budget=budget,
-                                             progress=False)):
+                                             progress=False, scheduler=scheduler)):
         fixed[(n, m.value)] = lay
     jobs = [(n, s) for n in sizes for s in sigmas]
     caps = []
     for sigma in sigmas:  # one batch of capture solves per sigma
         caps += _build_all(sc, [(n, Method.CAPTURE) for n in sizes], sigma=sigma, seed=seed,
-                           budget=budget, progress=progress)
+                           budget=budget, progress=progress, scheduler=scheduler)
     cap_of = {(n, sg): lay for (sg, n), lay in
               zip([(sg, n) for sg in sigmas for n in sizes], caps)}
     rows = []
@@ -348,6 +378,7 @@ def _parser():
     add_scenario_option(p)
     p.add_argument("--out", default="results/compare", help="output folder")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    add_scheduler_options(p)
     add_force_option(p)
     return p
 
@@ -406,14 +437,16 @@ def _main(args) -> int:
     out = output_path("--out", args.out, directory=True)
     sc = scenario_from(args)
     _check_work(args, sc)
+    sched = scheduler_from(args)  # checked; started (dask imported) only now
     t0 = time.perf_counter()
     prog = not args.no_progress
-    lay_df, layouts = layout_table(args.sizes, sigma=args.sigma, seed=args.seed, scenario=sc,
-                                   progress=prog)
-    ex_df = execution_table(layouts, args.sizes, trials=args.trials, seed=args.seed,
-                            scenario=sc, progress=prog)
-    cap_df = capture_table(args.capture_sizes, args.sigmas, seed=args.seed, scenario=sc,
-                           progress=prog, layouts=layouts)
+    with sched or nullcontext():  # one cluster for the three tables
+        lay_df, layouts = layout_table(args.sizes, sigma=args.sigma, seed=args.seed,
+                                       scenario=sc, progress=prog, scheduler=sched)
+        ex_df = execution_table(layouts, args.sizes, trials=args.trials, seed=args.seed,
+                                scenario=sc, progress=prog, scheduler=sched)
+        cap_df = capture_table(args.capture_sizes, args.sigmas, seed=args.seed, scenario=sc,
+                               progress=prog, layouts=layouts, scheduler=sched)
     files = []
     for name, df in (("layouts.csv", lay_df), ("execution.csv", ex_df),
                      ("capture.csv", cap_df)):

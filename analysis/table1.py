@@ -28,6 +28,11 @@ and step acceleration, lowest altitude, safety-filter overrides). The default al
 include the hybrid both behind the safety filter (``hybrid``) and without it
 (``hybrid-unfiltered``).
 
+``--scheduler local`` runs the chunks on a ``dask.distributed`` LocalCluster of this machine
+(``--dask-workers K`` processes, default one per CPU), ``--scheduler tcp://HOST:PORT`` on an
+existing Dask cluster; the rows are those of the default single-machine run, and the store
+under ``--out`` is the same (a rerun, with or without Dask, computes only missing chunks).
+
 Every argument is validated before any file is touched; a bad one prints a single
 ``error: ...`` line on stderr and exits with status 2.
 """
@@ -38,10 +43,11 @@ import argparse
 import math
 import platform
 import time
+from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 
-
+from analysis.experiment.scheduler import add_scheduler_options, scheduler_from
 from analysis.paper import CITATION
 from planner.cli import (Parser, add_scenario_option, nonnegative_int, output_path,
                          positive_int, run_main, scenario_from)
@@ -97,7 +103,7 @@ _NOTES = """\
 How each column is measured (docs/model.md §6, state at t_arrive, the threat reaching the plane):
 - Time: ours = wall time per trial of the whole simulation, measured as the wall time of a
   vectorised batch of up to 50 trials divided by its size (Python/NumPy, batches spread over
-  {workers} worker process(es)), plus the per-trial slot assignment of the planned rows; the
+  {workers}), plus the per-trial slot assignment of the planned rows; the
   one-off layout solve of a planned row is not included (see results `layout_s`). The paper's
   is MATLAB CPU time per trial (AMD R7-4700U): only the trend across N is comparable.
 - Area: union of the R_s = 2 m disks of the *deployed* UAVs (hovering within delta_plane of
@@ -142,6 +148,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=nonnegative_int, default=0, help="experiment seed")
     add_scenario_option(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_scheduler_options(p)
     p.add_argument("--force", action="store_true",
                    help="run even when the estimated work is over the cap (memory is always "
                         "checked)")
@@ -370,7 +377,7 @@ def _figure9_job(cfg: _Config) -> Path:
                         lambda p: plot_figure9(results, p, labels=labels), suffix=".png")
 
 
-def _write_outputs(cfg: _Config, results, comp, wall_s: float, workers: int) -> list[Path]:
+def _write_outputs(cfg: _Config, results, comp, wall_s: float, workers: str) -> list[Path]:
     from analysis.experiment.runner import cell_means, worker_pool
     from analysis.figures.runs import plot_figure10
     from analysis.paper import table1 as paper_table1
@@ -386,7 +393,7 @@ def _write_outputs(cfg: _Config, results, comp, wall_s: float, workers: int) -> 
             f"Paper: {CITATION}. Every cell: **ours | paper** (— : no paper value).",
             f"Trials per cell: {cfg.trials}; seed {cfg.seed}; sizes "
             f"{', '.join(map(str, cfg.sizes))}; run wall time {wall_s:.1f} s on "
-            f"{platform.machine()} with {workers} worker process(es), Python "
+            f"{platform.machine()} with {workers}, Python "
             f"{platform.python_version()}; chunks loaded from `parts/`: "
             f"{results.attrs.get('chunks_loaded', 0)}, computed: "
             f"{results.attrs.get('chunks_computed', 0)}.",
@@ -452,19 +459,22 @@ def _main(args) -> int:
     cfg = _Config(args.trials, args.sizes, args.algorithms, out, args.seed,
                   not args.no_progress, scenario_from(args))
     _check_resources(cfg, args.force)
-    workers = default_workers()
+    sched = scheduler_from(args)  # checked; started (dask imported) only now
+    workers = None if sched else default_workers()
     t0 = time.perf_counter()
-    results = run_experiment(cfg.algorithms, cfg.sizes, cfg.trials, cfg.seed, out_dir=cfg.out,
-                             progress=cfg.progress, workers=workers, scenario=cfg.scenario,
-                             on_failure="record")
+    with sched or nullcontext():
+        where = sched.describe() if sched else f"{workers} worker process(es)"
+        results = run_experiment(cfg.algorithms, cfg.sizes, cfg.trials, cfg.seed,
+                                 out_dir=cfg.out, progress=cfg.progress, workers=workers,
+                                 scenario=cfg.scenario, on_failure="record", scheduler=sched)
     chunks = results.attrs.get("chunks_loaded", 0) + results.attrs.get("chunks_computed", 0)
     try:
-        return _report(cfg, results, t0, workers)
+        return _report(cfg, results, t0, where)
     except KeyboardInterrupt:  # while the report is written: every chunk is stored
         raise Interrupted(chunks, chunks) from None
 
 
-def _report(cfg: _Config, results, t0: float, workers: int) -> int:
+def _report(cfg: _Config, results, t0: float, workers: str) -> int:
     """Print and write the tables and figures of a finished experiment."""
     import sys
 

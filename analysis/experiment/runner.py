@@ -38,6 +38,15 @@ Robustness of a long run:
   counted in the same step, so the store is whole and the count exact.
 - A planned cell whose layout cannot be solved is raised, or with ``on_failure="record"``
   left out of the rows and listed in ``attrs["failed"]``.
+
+On a Dask cluster (``scheduler="local"`` or ``"tcp://HOST:PORT"``,
+:class:`analysis.experiment.scheduler.Scheduler`) the chunks are submitted as futures and
+collected as they complete; this process still plans, locks, stores and counts every chunk
+exactly as above, so a Dask run gives the rows of a single-process run, is resumable the
+same way, and can share an ``out_dir`` with runners of either kind. The compact NLP layouts
+that are not cached are solved on the cluster too (beside the simulations, as in the process
+pool); hex layouts are cheap and solved here. Other studies submit their own jobs through
+:func:`map_chunks`.
 """
 
 from __future__ import annotations
@@ -59,6 +68,7 @@ import pandas as pd
 from tqdm.auto import tqdm
 
 from analysis.experiment import store
+from analysis.experiment.scheduler import Scheduler
 from analysis.metrics import run_metrics
 from baselines.registry import Algorithm, make_law, parse_algorithm
 from planner.executor.engine import RunResult, run
@@ -68,7 +78,8 @@ from planner.model.scenario import Scenario
 from planner.plan import fly_plan
 
 __all__ = ["TIMING_COLUMNS", "KEY_COLUMNS", "ChunkRun", "Interrupted", "layout_slots",
-           "simulate_chunk", "run_experiment", "cell_means", "default_workers", "worker_pool"]
+           "simulate_chunk", "run_experiment", "cell_means", "default_workers", "worker_pool",
+           "Scheduler", "map_chunks"]
 
 log = logging.getLogger(__name__)
 
@@ -306,6 +317,32 @@ def _sigint_blocked():
         signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
+@contextmanager
+def _sigint_held():
+    """Hold back SIGINT until the block ends, then raise it (a critical section of the main
+    thread: a part written and counted, or neither).
+
+    The mask of :func:`_sigint_blocked` is not enough in a process with other threads that
+    do not block SIGINT (a Dask client's event loop, tqdm's monitor): the kernel then
+    delivers it to one of them, and Python runs the handler in the main thread all the same.
+    So the handler itself is replaced for the block; an interrupt that came meanwhile is
+    raised at its end."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    came = []
+    old = signal.signal(signal.SIGINT, lambda *_: came.append(True))
+    try:
+        with _sigint_blocked():
+            yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+    if came and old is signal.default_int_handler:
+        raise KeyboardInterrupt
+    if came and callable(old):
+        old(signal.SIGINT, None)
+
+
 def _terminate(pool: ProcessPoolExecutor) -> None:
     """Stop a pool now: cancel what is queued and end the workers (they hold no file)."""
     procs = list((getattr(pool, "_processes", None) or {}).values())
@@ -468,16 +505,22 @@ def _fail(plan: _Plan, cell, reason: str) -> None:
 
 
 def _execute(plan: _Plan, workers: int, scenario: Scenario, seed: int,
-             parts_dir: Path | None, progress: bool, on_failure: str) -> None:
-    """Compute every waiting chunk (layouts first), storing each as it finishes."""
+             parts_dir: Path | None, progress: bool, on_failure: str,
+             sched: Scheduler | None = None) -> None:
+    """Compute every waiting chunk (layouts first), storing each as it finishes: in this
+    process, in a process pool, or on the Dask cluster of ``sched``."""
     left = {cell: len(tasks) for cell, tasks in plan.waiting.items()}
-    bar = tqdm(total=len(left), desc="cells", unit="cell", disable=not progress)
-    bar.update(sum(1 for c in left.values() if c == 0))
+    if sched is None:  # one tick per cell
+        bar = tqdm(total=len(left), desc="cells", unit="cell", disable=not progress)
+        bar.update(sum(1 for c in left.values() if c == 0))
+    else:  # one tick per chunk, as its future completes
+        bar = tqdm(total=sum(left.values()), desc="chunks", unit="chunk",
+                   disable=not progress)
 
     def finish(task: _Task, df: pd.DataFrame) -> None:
         key = (task.algorithm, task.n, task.start)
         if task.path is not None:
-            with _sigint_blocked():  # stored and counted, or neither (the count is exact)
+            with _sigint_held():  # stored and counted, or neither (the count is exact)
                 store.write_part(df, task.path, task.algorithm, task.n, task.start,
                                  task.stop, task.seed,
                                  store.digest(task.algorithm, scenario, seed))
@@ -486,8 +529,11 @@ def _execute(plan: _Plan, workers: int, scenario: Scenario, seed: int,
         plan.done[key] = df
         plan.computed += 1
         left[(task.algorithm, task.n)] -= 1
-        if left[(task.algorithm, task.n)] == 0:
+        if sched is not None or left[(task.algorithm, task.n)] == 0:
             bar.update(1)
+
+    def failed(cell) -> None:  # after _fail: the cell's chunks will not run
+        bar.update(1 if sched is None else left[cell])
 
     def with_layout(cell, slots, layout_s) -> list[_Task]:
         return [replace(t, slots=slots, layout_s=layout_s) for t in plan.waiting[cell]]
@@ -502,34 +548,59 @@ def _execute(plan: _Plan, workers: int, scenario: Scenario, seed: int,
         cached = (store.load_layout(parts_dir, cell[0], cell[1],
                                     store.digest(cell[0], scenario, seed))
                   if parts_dir is not None else None)
-        if cached is None and cell[0] is Algorithm.PLANNED_COMPACT and workers > 1:
+        if cached is None and cell[0] is Algorithm.PLANNED_COMPACT and (
+                workers > 1 or sched is not None):
             unsolved.append(cell)  # the NLP runs in the pool beside the simulations
             continue
         found = _layout_for(plan, cell, scenario, seed, parts_dir, on_failure)
         if found is not None:
             ready += with_layout(cell, *found)
         else:
-            bar.update(1)
+            failed(cell)
     ready.sort(key=lambda t: -t.n * (t.stop - t.start))  # longest chunks first
     try:
-        if workers == 1 or len(ready) + len(unsolved) <= 1:
+        if sched is not None:
+            if ready or unsolved:
+                _run_dask(plan, ready, unsolved, sched, scenario, seed, parts_dir,
+                          with_layout, finish, on_failure, failed)
+        elif workers == 1 or len(ready) + len(unsolved) <= 1:
             for cell in unsolved:
                 found = _layout_for(plan, cell, scenario, seed, parts_dir, on_failure)
                 if found is not None:
                     ready += with_layout(cell, *found)
                 else:
-                    bar.update(1)
+                    failed(cell)
             for task in ready:
                 finish(task, _run_chunk(task))
         else:
             _run_pool(plan, ready, unsolved, workers, scenario, seed, parts_dir, with_layout,
-                      finish, on_failure, bar)
+                      finish, on_failure, failed)
     finally:
         bar.close()
 
 
+def _layout_done(plan, cell, got, scenario, seed, parts_dir, with_layout, on_failure,
+                 failed) -> list[_Task]:
+    """A layout solved in a worker came back: keep and store it and return the cell's
+    chunks, or record (or raise) its failure and return none."""
+    if isinstance(got, _LayoutFailed):
+        if on_failure == "raise":
+            raise got.exception()
+        _fail(plan, cell, got.reason())
+        failed(cell)
+        return []
+    slots, solve_s = got
+    slots.setflags(write=False)
+    a, n = cell
+    key = store.digest(a, scenario, seed)
+    _LAYOUT_MEMO[(a.value, n, key)] = (slots, solve_s)
+    if parts_dir is not None:
+        store.save_layout(parts_dir, a, n, key, slots, solve_s)
+    return with_layout(cell, slots, solve_s)
+
+
 def _run_pool(plan, ready, unsolved, workers, scenario, seed, parts_dir, with_layout, finish,
-              on_failure, bar) -> None:
+              on_failure, failed) -> None:
     """Layout solves and chunks in one pool; a cell's chunks are queued once its layout is
     known. Results are handled (written) in the main process as they complete."""
     with worker_pool(min(workers, len(ready) + len(unsolved))) as pool:
@@ -543,22 +614,153 @@ def _run_pool(plan, ready, unsolved, workers, scenario, seed, parts_dir, with_la
                 if isinstance(what, _Task):
                     finish(what, fut.result())
                     continue
-                got = fut.result()
-                if isinstance(got, _LayoutFailed):
-                    if on_failure == "raise":
-                        raise got.exception()
-                    _fail(plan, what, got.reason())
-                    bar.update(1)
-                    continue
-                slots, solve_s = got
-                slots.setflags(write=False)
-                a, n = what
-                key = store.digest(a, scenario, seed)
-                _LAYOUT_MEMO[(a.value, n, key)] = (slots, solve_s)
-                if parts_dir is not None:
-                    store.save_layout(parts_dir, a, n, key, slots, solve_s)
-                for task in with_layout(what, slots, solve_s):
+                for task in _layout_done(plan, what, fut.result(), scenario, seed, parts_dir,
+                                         with_layout, on_failure, failed):
                     futures[pool.submit(_run_chunk, task)] = task
+
+
+def _dask_key(*parts) -> str:
+    import uuid
+
+    return "-".join(["swarmbarrier", *map(str, parts), uuid.uuid4().hex[:12]])
+
+
+def _run_dask(plan, ready, unsolved, sched: Scheduler, scenario, seed, parts_dir, with_layout,
+              finish, on_failure, failed) -> None:
+    """:func:`_run_pool` on a Dask cluster: layout solves and chunks are futures, collected
+    with ``as_completed`` (a cell's chunks are added once its layout is back) and stored here
+    as they complete. On any exception (Ctrl-C included) the futures left are cancelled."""
+    from distributed import as_completed
+
+    client = sched.client
+    futures: dict = {}
+
+    def submit(fn, *args, what, key, priority):
+        fut = client.submit(fn, *args, key=key, pure=False, priority=priority)
+        futures[fut] = what
+        return fut
+
+    def submit_chunk(task: _Task):
+        # the worker needs no store path; longest chunks first, as in the pool
+        return submit(_run_chunk, replace(task, path=None), what=task,
+                      key=_dask_key("chunk", task.algorithm.value, task.n, task.start),
+                      priority=task.n * (task.stop - task.start))
+
+    try:
+        for a, n in unsolved:  # the NLPs first: their chunks wait for them
+            submit(_solve_layout_job, a, n, scenario, seed, what=(a, n),
+                   key=_dask_key("layout", a.value, n), priority=1 << 40)
+        for task in ready:
+            submit_chunk(task)
+        done = as_completed(list(futures), loop=client.loop)
+        for fut in done:
+            what = futures.pop(fut)
+            got = fut.result()
+            if isinstance(what, _Task):
+                finish(what, got)
+                continue
+            for task in _layout_done(plan, what, got, scenario, seed, parts_dir, with_layout,
+                                     on_failure, failed):
+                done.add(submit_chunk(task))
+    except BaseException:
+        with _sigint_blocked():
+            if futures:
+                client.cancel(list(futures), force=True)
+            futures.clear()
+        raise
+
+
+def map_chunks(fn, tasks: Iterable, *, scheduler: Scheduler | str | None = None,
+               workers: int | None = None, on_result=None, progress: bool = False,
+               desc: str = "chunks") -> list:
+    """``[fn(task) for task in tasks]``, the calls spread over worker processes or a Dask
+    cluster — the building block of a sweep other than :func:`run_experiment` (e.g. a
+    sensitivity study).
+
+    Parameters
+    ----------
+    fn : callable — a module-level function (it is pickled by reference: the workers of a
+        remote cluster must be able to import it); it should be deterministic in its task
+        (seed the task, not the process), so that where it runs does not matter
+    tasks : iterable of picklable objects
+    scheduler : None, a :class:`~analysis.experiment.scheduler.Scheduler`, ``"local"`` or
+        ``"tcp://HOST:PORT"`` — None: a process pool of this machine (in-process for one
+        worker or one task); a string starts (and afterwards closes) that scheduler; pass a
+        started ``Scheduler`` to reuse one cluster over several calls
+    workers : int, optional — processes of the pool (no scheduler) or of a ``"local"``
+        cluster started here; default the CPUs available
+    on_result : callable ``(index, result)``, optional — called in this process as each task
+        completes (in completion order), e.g. to store it; an exception it raises stops the
+        map (running work is cancelled)
+    progress : bool — a tqdm bar ticked per completed task
+    desc : str — the bar's label
+
+    Returns
+    -------
+    list — the results in the order of ``tasks``
+
+    Raises
+    ------
+    KeyboardInterrupt
+        on Ctrl-C, after cancelling what is left (``on_result`` has seen every result
+        returned so far); whatever ``fn`` raised in a worker, re-raised here.
+    """
+    tasks = list(tasks)
+    if isinstance(scheduler, str):
+        with Scheduler(scheduler, workers) as sched:
+            return map_chunks(fn, tasks, scheduler=sched, on_result=on_result,
+                              progress=progress, desc=desc)
+    if scheduler is not None and not isinstance(scheduler, Scheduler):
+        raise ValueError(f"scheduler must be None, a Scheduler, 'local' or tcp://HOST:PORT, "
+                         f"got {scheduler!r}")
+    if scheduler is not None and not scheduler.is_dask:
+        workers = workers or scheduler.workers
+        scheduler = None
+    workers = default_workers() if workers is None else checks.count("workers", workers)
+    results: list = [None] * len(tasks)
+    bar = tqdm(total=len(tasks), desc=desc, unit="chunk", disable=not progress)
+
+    def done(i: int, value) -> None:
+        results[i] = value
+        if on_result is not None:
+            on_result(i, value)
+        bar.update(1)
+
+    try:
+        if scheduler is not None:
+            _map_dask(fn, tasks, scheduler, done)
+        elif workers == 1 or len(tasks) <= 1:
+            for i, task in enumerate(tasks):
+                done(i, fn(task))
+        else:
+            with worker_pool(min(workers, len(tasks))) as pool:
+                futures = {pool.submit(fn, task): i for i, task in enumerate(tasks)}
+                while futures:
+                    finished, _ = wait(futures, return_when=FIRST_COMPLETED)
+                    for fut in finished:
+                        done(futures.pop(fut), fut.result())
+    finally:
+        bar.close()
+    return results
+
+
+def _map_dask(fn, tasks: list, sched: Scheduler, done) -> None:
+    from distributed import as_completed
+
+    client = sched.client
+    name = getattr(fn, "__name__", "job")
+    futures = {client.submit(fn, task, key=_dask_key(name, i), pure=False): i
+               for i, task in enumerate(tasks)}
+    try:
+        for fut in as_completed(list(futures), loop=client.loop):
+            i = futures.pop(fut)
+            done(i, fut.result())
+    except BaseException:
+        with _sigint_blocked():
+            if futures:
+                client.cancel(list(futures), force=True)
+            futures.clear()
+        raise
 
 
 def _distinct(name: str, values: list) -> list:
@@ -578,7 +780,8 @@ def _empty_frame() -> pd.DataFrame:
 def run_experiment(algorithms: Iterable[Algorithm | str], sizes: Iterable[int], trials: int,
                    seed: int, out_dir: str | os.PathLike | None = None, progress: bool = True,
                    *, scenario: Scenario | None = None, chunk_trials: int = 50,
-                   workers: int | None = None, on_failure: str = "raise") -> pd.DataFrame:
+                   workers: int | None = None, on_failure: str = "raise",
+                   scheduler: Scheduler | str | None = None) -> pd.DataFrame:
     """Run every ``(algorithm, n)`` cell for ``trials`` trials.
 
     Parameters
@@ -594,10 +797,16 @@ def run_experiment(algorithms: Iterable[Algorithm | str], sizes: Iterable[int], 
     progress : bool — tqdm bar over cells
     scenario : Scenario, default ``Scenario()``
     chunk_trials : int — trials simulated per batch (and per stored part)
-    workers : int, default the CPUs available — worker processes; 1 runs in-process
+    workers : int, default the CPUs available — worker processes; 1 runs in-process (with
+        ``scheduler="local"``: the local cluster's workers)
     on_failure : ``"raise"`` or ``"record"`` — when a planned cell's layout cannot be
         solved (``LayoutInfeasible``, ``NlpFailure``): raise it, or leave the cell out of
         the rows and list it in ``attrs["failed"]`` as ``(algorithm, n, reason)``.
+    scheduler : None, ``"local"``, ``"tcp://HOST:PORT"`` or a
+        :class:`~analysis.experiment.scheduler.Scheduler` — None: worker processes of this
+        machine (today's run); otherwise the chunks run on that Dask cluster (a string is
+        started here and closed on return) while this process stores them. The rows are
+        the same either way.
 
     Returns
     -------
@@ -612,17 +821,32 @@ def run_experiment(algorithms: Iterable[Algorithm | str], sizes: Iterable[int], 
     Raises
     ------
     Interrupted
-        (a ``KeyboardInterrupt``) on Ctrl-C: the workers are stopped, every chunk finished
-        so far is stored and no part is half-written; its message counts them.
+        (a ``KeyboardInterrupt``) on Ctrl-C: the workers are stopped (on a cluster: the
+        futures are cancelled), every chunk finished so far is stored and no part is
+        half-written; its message counts them.
+    SchedulerError
+        (a ``ValueError``) when the Dask scheduler cannot be used (dask missing, the
+        cluster unreachable or without workers).
     """
     algorithms = _distinct("algorithms", [parse_algorithm(a) for a in algorithms])
     sizes = _distinct("sizes", [checks.count("size", s) for s in sizes])
     trials = checks.count("trials", trials)
     seed = checks.seed("seed", seed)
     chunk_trials = checks.count("chunk_trials", chunk_trials)
-    workers = default_workers() if workers is None else checks.count("workers", workers)
     if on_failure not in ("raise", "record"):
         raise ValueError(f"on_failure must be 'raise' or 'record', got {on_failure!r}")
+    if isinstance(scheduler, str):
+        with Scheduler(scheduler, workers) as sched:
+            return run_experiment(algorithms, sizes, trials, seed, out_dir, progress,
+                                  scenario=scenario, chunk_trials=chunk_trials,
+                                  on_failure=on_failure, scheduler=sched)
+    if scheduler is not None and not isinstance(scheduler, Scheduler):
+        raise ValueError(f"scheduler must be None, a Scheduler, 'local' or tcp://HOST:PORT, "
+                         f"got {scheduler!r}")
+    sched = scheduler if scheduler is not None and scheduler.is_dask else None
+    if scheduler is not None and sched is None and workers is None:
+        workers = scheduler.workers
+    workers = default_workers() if workers is None else checks.count("workers", workers)
     scenario = scenario or Scenario()
     out = Path(out_dir) if out_dir is not None else None
     parts_dir = out / "parts" if out is not None else None
@@ -632,10 +856,10 @@ def run_experiment(algorithms: Iterable[Algorithm | str], sizes: Iterable[int], 
     plan = None
     try:
         plan = _plan_chunks(algorithms, sizes, ranges, seed, scenario, parts_dir)
-        _execute(plan, workers, scenario, seed, parts_dir, progress, on_failure)
+        _execute(plan, workers, scenario, seed, parts_dir, progress, on_failure, sched)
         while plan.held:
             _wait_for_held(plan, scenario, seed, parts_dir)
-            _execute(plan, workers, scenario, seed, parts_dir, progress, on_failure)
+            _execute(plan, workers, scenario, seed, parts_dir, progress, on_failure, sched)
     except KeyboardInterrupt:
         with _sigint_blocked():
             if plan is not None:

@@ -1,0 +1,269 @@
+"""Where independent jobs run: worker processes of this machine, or a Dask cluster.
+
+A :class:`Scheduler` is what :func:`analysis.experiment.runner.run_experiment` and
+:func:`analysis.experiment.runner.map_chunks` submit work to:
+
+- ``Scheduler()`` (no address) — today's run: a process pool of this machine
+  (:func:`analysis.experiment.runner.worker_pool`), or in-process for one worker;
+- ``Scheduler("local")`` — a ``dask.distributed.LocalCluster`` started on this machine, one
+  single-threaded worker process per CPU (or ``workers``), closed with the scheduler;
+- ``Scheduler("tcp://HOST:PORT")`` — a ``Client`` of an existing cluster (started with
+  ``dask scheduler`` and ``dask worker tcp://HOST:PORT`` on machines that have this project
+  installed); connecting gives up after :data:`CONNECT_TIMEOUT_S`.
+
+Jobs are plain picklable callables and arguments; results come back to the process that
+submitted them, which alone writes files (the workers of a remote cluster never see the
+store). Every trial draws its numbers from its own seeded stream, so where and in which
+order a job runs does not change its result.
+
+This module imports only the standard library: ``dask`` is imported when a Dask scheduler
+is started, never by ``--help`` or a run without ``--scheduler``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import re
+import signal
+import threading
+from contextlib import contextmanager
+
+__all__ = ["CONNECT_TIMEOUT_S", "SchedulerError", "Scheduler", "parse_scheduler",
+           "add_scheduler_options", "scheduler_from", "dask_setup"]
+
+#: Seconds to wait for a ``tcp://`` scheduler to answer and to have a worker.
+CONNECT_TIMEOUT_S = 10.0
+
+_ADDRESS = re.compile(r"^tcp://(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9._-]+):(?P<port>[0-9]+)$")
+
+
+class SchedulerError(ValueError):
+    """A Dask scheduler that cannot be used: dask is not installed, the cluster does not
+    answer, or it has no worker. A one-line message naming the option."""
+
+
+def _problem(text) -> str | None:
+    """What is wrong with a scheduler address (a phrase), or None."""
+    if not isinstance(text, str):
+        return f"must be 'local' or tcp://HOST:PORT, got {text!r}"
+    value = text.strip()
+    if value == "local":
+        return None
+    m = _ADDRESS.match(value)
+    if m is None:
+        return f"must be 'local' or tcp://HOST:PORT, got {text!r}"
+    if not 1 <= int(m["port"]) <= 65535:
+        return f"must have a port in 1..65535, got {text!r}"
+    return None
+
+
+def parse_scheduler(text: str, *, name: str = "scheduler") -> str:
+    """Check a scheduler address without connecting: ``"local"`` or ``"tcp://HOST:PORT"``
+    (``HOST`` a name, an IPv4 address or a bracketed IPv6 address, ``PORT`` 1..65535).
+
+    Raises
+    ------
+    ValueError
+        naming ``name``, for anything else.
+    """
+    problem = _problem(text)
+    if problem is not None:
+        raise ValueError(f"{name} {problem}")
+    return text.strip()
+
+
+def _scheduler_type(text: str) -> str:
+    problem = _problem(text)
+    if problem is not None:  # argparse prefixes "argument --scheduler: "
+        raise argparse.ArgumentTypeError(problem)
+    return text.strip()
+
+
+def add_scheduler_options(parser: argparse.ArgumentParser) -> None:
+    """``--scheduler`` and ``--dask-workers`` (see :func:`scheduler_from`)."""
+    from planner.cli import positive_int
+
+    parser.add_argument(
+        "--scheduler", type=_scheduler_type, default=None, metavar="local|tcp://HOST:PORT",
+        help="run the chunks on dask.distributed: 'local' starts a LocalCluster on this "
+             "machine (one single-threaded worker process per CPU), tcp://HOST:PORT uses an "
+             "existing cluster (`dask scheduler` + `dask worker`, this project installed on "
+             "every worker). Default: worker processes of this machine, no Dask")
+    parser.add_argument(
+        "--dask-workers", type=positive_int, default=None, metavar="K",
+        help="worker processes of --scheduler local (default: the CPUs available)")
+
+
+def scheduler_from(args: argparse.Namespace) -> Scheduler | None:
+    """The (not yet started) scheduler of ``--scheduler``/``--dask-workers``, ``None``
+    without ``--scheduler``; ``--dask-workers`` without ``--scheduler local`` is a usage
+    error."""
+    from planner.cli import UsageError
+
+    address, workers = getattr(args, "scheduler", None), getattr(args, "dask_workers", None)
+    if workers is not None and address != "local":
+        raise UsageError("--dask-workers sizes --scheduler local only (a tcp:// cluster has "
+                         "the workers it was started with)")
+    if address is None:
+        return None
+    return Scheduler(address, workers, option="--scheduler")
+
+
+def dask_setup(worker) -> None:
+    """Preload hook of the workers of a local cluster: ignore Ctrl-C (the terminal sends it
+    to the whole process group; the submitting process alone decides what it does, and
+    closes the cluster)."""
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+@contextmanager
+def _sigint_ignored():
+    """Ignore SIGINT (the disposition, inherited by the processes started meanwhile)."""
+    main = threading.current_thread() is threading.main_thread()
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+    try:
+        yield
+    finally:
+        if main:
+            signal.signal(signal.SIGINT, old)
+
+
+class Scheduler:
+    """Where jobs run (see the module's docstring).
+
+    Parameters
+    ----------
+    address : None, ``"local"`` or ``"tcp://HOST:PORT"``
+    workers : int, optional — processes of this machine (no address) or of the local
+        cluster (``"local"``); default the CPUs available. Not allowed with ``tcp://``.
+    connect_timeout_s : float, s, default :data:`CONNECT_TIMEOUT_S` — how long a ``tcp://``
+        cluster may take to answer and to have at least one worker
+    option : str — the name errors give the address (``"--scheduler"`` in the CLIs)
+
+    Use as a context manager (or :meth:`start` / :meth:`close`); a Dask scheduler connects
+    on :meth:`start`. Errors of a Dask scheduler are :class:`SchedulerError`.
+    """
+
+    def __init__(self, address: str | None = None, workers: int | None = None, *,
+                 connect_timeout_s: float | None = None,
+                 option: str = "scheduler") -> None:
+        self.option = option
+        self.address = None if address is None else parse_scheduler(address, name=option)
+        if workers is not None:
+            if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+                raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
+            if self.address not in (None, "local"):
+                raise ValueError(f"workers applies to {option} local or no scheduler, not to "
+                                 f"{self.address} (the cluster has the workers it was "
+                                 "started with)")
+        if connect_timeout_s is None:
+            connect_timeout_s = CONNECT_TIMEOUT_S
+        if not connect_timeout_s > 0:
+            raise ValueError(f"connect_timeout_s must be > 0, got {connect_timeout_s!r}")
+        self._workers = workers
+        self.connect_timeout_s = float(connect_timeout_s)
+        self._client = None
+        self._cluster = None
+
+    # ------------------------------------------------------------------------- lifecycle
+    @property
+    def is_dask(self) -> bool:
+        """Whether jobs go to a Dask cluster."""
+        return self.address is not None
+
+    def __enter__(self) -> Scheduler:
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def start(self) -> Scheduler:
+        """Start the local cluster or connect to the remote one (nothing for processes)."""
+        if not self.is_dask or self._client is not None:
+            return self
+        try:
+            import distributed
+        except ImportError as exc:
+            raise SchedulerError(f"{self.option} needs dask.distributed, which is not "
+                                 f"importable ({exc}); pip install 'dask[distributed]'") \
+                from None
+        if self.address == "local":
+            self._start_local(distributed)
+        else:
+            self._connect(distributed)
+        return self
+
+    def _start_local(self, distributed) -> None:
+        from analysis.experiment.runner import default_workers
+
+        n = self._workers or default_workers()
+        # The workers are started with SIGINT ignored (inherited) and keep ignoring it when
+        # the nanny restarts one (the preload): Ctrl-C is for this process to handle.
+        with _sigint_ignored():
+            self._cluster = distributed.LocalCluster(
+                n_workers=n, threads_per_worker=1, processes=True,
+                dashboard_address="127.0.0.1:0",  # a free loopback port, not 8787
+                silence_logs=logging.ERROR, memory_limit=0,
+                preload=["analysis.experiment.scheduler"])
+            try:
+                self._client = distributed.Client(self._cluster, set_as_default=False)
+            except BaseException:
+                self._cluster.close()
+                self._cluster = None
+                raise
+
+    def _connect(self, distributed) -> None:
+        t = self.connect_timeout_s
+        try:
+            client = distributed.Client(self.address, timeout=t, set_as_default=False)
+        except (OSError, TimeoutError) as exc:
+            raise SchedulerError(f"{self.option} {self.address}: no Dask scheduler answered "
+                                 f"within {t:g} s ({' '.join(str(exc).split())})") from None
+        try:
+            client.wait_for_workers(1, timeout=t)
+        except (OSError, TimeoutError):
+            client.close()
+            raise SchedulerError(f"{self.option} {self.address}: the scheduler has no worker "
+                                 f"after {t:g} s (start one with `dask worker "
+                                 f"{self.address}`)") from None
+        self._client = client
+
+    def close(self) -> None:
+        """Close the client and the local cluster (Ctrl-C is ignored meanwhile)."""
+        client, cluster = self._client, self._cluster
+        self._client = self._cluster = None
+        with _sigint_ignored():
+            if client is not None:
+                client.close()
+            if cluster is not None:
+                cluster.close()
+
+    # ---------------------------------------------------------------------------- access
+    @property
+    def client(self):
+        """The ``distributed.Client`` (the scheduler is started if it is not)."""
+        if not self.is_dask:
+            raise ValueError("no Dask client: this scheduler runs worker processes of this "
+                             "machine")
+        self.start()
+        return self._client
+
+    @property
+    def workers(self) -> int:
+        """Worker processes jobs are spread over (a Dask cluster's: as connected now)."""
+        if not self.is_dask:
+            from analysis.experiment.runner import default_workers
+
+            return self._workers or default_workers()
+        return max(1, len(self.client.scheduler_info().get("workers", {})))
+
+    def describe(self) -> str:
+        """E.g. ``"2 worker process(es)"`` or ``"Dask LocalCluster, 2 worker process(es)"``."""
+        where = {None: "", "local": "Dask LocalCluster, "}.get(self.address,
+                                                              f"Dask cluster {self.address}, ")
+        return f"{where}{self.workers} worker process(es)"
+
+    def __repr__(self) -> str:
+        return f"Scheduler({self.address!r}, workers={self._workers!r})"
