@@ -85,3 +85,44 @@ def test_replan_gives_a_disjoint_barrier_of_the_survivors():
         assert np.allclose(sc.plane_offset(slots), 0.0, atol=1e-9)
     with pytest.raises(ValueError, match="survivors"):
         replan_slots(sc, lay, 21)
+
+
+def _check_reformed(res, sc, m):
+    from planner.executor.state import Status
+
+    last = res.after
+    assert res.goals.shape[1] == m
+    # every survivor ends at rest, exactly on its slot, hovering
+    assert (last.status == Status.HOVERING).all()
+    assert np.abs(last.final_vel).max() == 0.0
+    assert np.linalg.norm(last.final_pos - res.goals, axis=-1).max() < 1e-9
+    # the slots form an m-disk barrier: disjoint disks on the plane through T1
+    for g in res.goals:
+        assert len(g) == m
+        assert min_pair_distance(g) >= 2 * sc.safety_radius * (1 - 1e-9)
+        assert np.abs(sc.plane_offset(g)).max() < 1e-9
+    runs = [res.before] + ([res.stop] if res.stop is not None else []) + list(res.legs)
+    for r in runs:  # no collision, no violation, within the limits, on every leg
+        assert r.collisions.sum() == 0 and r.violations.sum() == 0
+        assert r.max_speed_mps.max() <= sc.v_max * (1 + 1e-9)
+        assert r.max_accel_mps2.max() <= sc.a_max * (1 + 1e-9)
+        assert r.min_altitude_m.min() >= sc.ground_clearance - 1e-9
+
+
+@pytest.mark.parametrize("when", [22.0, 50.0])
+def test_four_of_twenty_lost_reform_a_sixteen_disk_barrier(when):
+    """Issue 12's case: 4 of 20 lost at t = 22 s (all hover by then) and just before the
+    threat arrives (t_arrive = 50.4 s), 50 trials."""
+    from planner.faults import fly_with_loss
+    from planner.model.rng import trial_rngs
+
+    sc = Scenario()
+    assert when < sc.t_arrive
+    res = fly_with_loss(sc, hex_layout(sc, 20), trial_rngs(0, 20, 50),
+                        LossModel(when, count=4), loss_rng=np.random.default_rng(12))
+    _check_reformed(res, sc, 16)
+    assert (res.lost.sum(axis=1) == 4).all()
+    assert (res.moved <= 4).all()  # the 16 inner slots keep their UAVs; at most 4 move
+    arrival = res.at_arrival(5.0)
+    assert (arrival["coverage_pct"] <= arrival["coverage_bound_pct"] + 1e-9).all()
+    assert (arrival["capture"] <= arrival["capture_bound"] + 1e-12).all()
