@@ -14,7 +14,10 @@ vectorisation gain (per-trial time of a batch over the batch-1 run of the same N
 batch-1 cases: the growth exponent, the least-squares slope of log time per trial against
 log N. And the ratio against the same step written as plain Python loops over UAVs and pairs
 (:mod:`analysis.loop_reference`), timed in the same run on a few trials of N = 15 and set
-against the batch of 50 at N = 15.
+against the batch of 50 at N = 15: on the engine's default path (``kernel="auto"``: the
+compiled kernel of :mod:`planner.executor.compiled` wherever it flies the case, which each
+row names) and, beside it, on the numpy path (``kernel="numpy"``). The kernel is compiled (or
+loaded from its cache) before any timing starts.
 """
 
 from __future__ import annotations
@@ -79,20 +82,20 @@ def mean_neighbours(points, radius: float) -> float:
 
 
 #: What the bench hands :func:`planner.executor.engine.run` besides the case (reported).
-ENGINE_OPTIONS = {"pairs": "auto"}
+ENGINE_OPTIONS = {"pairs": "auto", "kernel": "auto"}
 
 
 def _case_steps(batch: int, n: int, full: int, max_pair_work: float) -> int:
     return int(min(full, max(MIN_STEPS, max_pair_work // (batch * n * n))))
 
 
-def _time_case(sc, batch, n, steps, repeat, options) -> dict:
+def _time_case(sc, batch, n, steps, repeat, options, filters=(True, False)) -> dict:
     from planner.executor.engine import run
     from planner.model.rng import trial_rngs
 
-    best = {True: math.inf, False: math.inf}
+    best = {f: math.inf for f in filters}
     for r in range(repeat):
-        for filtered in (True, False):
+        for filtered in filters:
             rngs = trial_rngs(r, n, batch)
             t0 = time.perf_counter()
             run(sc, n, rngs, horizon_s=steps * sc.dt, stop_when_settled=False,
@@ -113,10 +116,14 @@ def bench(cases=CASES, *, repeat: int = 3, max_pair_work: float = MAX_PAIR_WORK,
     from planner.resources import check_run
 
     base = scenario or Scenario()
-    from planner.executor.engine import uses_sparse
+    from planner.executor.engine import uses_compiled, uses_sparse
 
     options = ENGINE_OPTIONS
     todo = [c for c in cases if max_n is None or c[1] <= max_n]
+    kernels = {n: "numba" if uses_compiled(None, scaled_engagement(base, n), n, **options)
+               else "numpy" for _, n in todo}
+    if "numba" in kernels.values() or loop:
+        _warm_up(base)
     rows = []
     bar = tqdm(total=len(todo) + bool(loop), desc="bench", unit="case", disable=not progress)
     for batch, n in todo:
@@ -125,11 +132,12 @@ def bench(cases=CASES, *, repeat: int = 3, max_pair_work: float = MAX_PAIR_WORK,
         full = sc.arrive_steps
         steps = _case_steps(batch, n, full, max_pair_work)
         row = {"batch": batch, "n": n, "engagement": "paper" if sc is base else "scaled",
+               "kernel": kernels[n],
                "start_low": list(sc.start_low), "start_high": list(sc.start_high),
                "full_steps": full, "steps": steps, "extrapolated": steps < full}
         try:  # memory guard: the run's own estimate against this machine's free memory now
             check_run(batch, n, steps, force=True, trials_option="batch", n_option="n",
-                      sparse=uses_sparse(None, sc, n, **options))
+                      sparse=uses_sparse(None, sc, n, pairs=options["pairs"]))
         except ValueError as exc:
             row["skipped"] = " ".join(str(exc).split())
             rows.append(row)
@@ -158,7 +166,9 @@ def bench(cases=CASES, *, repeat: int = 3, max_pair_work: float = MAX_PAIR_WORK,
               "loop": None}
     if loop:
         bar.set_postfix_str(f"plain-Python loop, n {LOOP_N}")
-        report["loop"] = loop_ratio(rows, _time_loop(base, repeat))
+        loop_time = _time_loop(base, repeat)
+        bar.set_postfix_str(f"numpy path, batch 50, n {LOOP_N}")
+        report["loop"] = loop_ratio(rows, loop_time, _time_numpy_path(base, repeat, options))
         bar.update()
     bar.close()
     return report
@@ -183,12 +193,34 @@ def _time_loop(sc, repeat: int) -> dict:
             "wall_s": best, "s_per_trial_full": best / LOOP_TRIALS / steps * full}
 
 
-def loop_ratio(rows: list[dict], loop: dict) -> dict:
-    """``loop`` with ``ratio``: its per-trial time over the batch of 50 at its N (None if that
-    case did not run)."""
+def _warm_up(sc) -> None:
+    """Compile the executor's kernel (or load it from numba's cache) outside any timing."""
+    from planner.executor.engine import run
+    from planner.model.rng import trial_rngs
+
+    run(sc, 2, trial_rngs(0, 2, 1), horizon_s=sc.dt, kernel="numba")
+
+
+def _time_numpy_path(sc, repeat: int, options) -> float:
+    """Per-trial time [s] over the full horizon of the batch of 50 at :data:`LOOP_N` on the
+    numpy path (``kernel="numpy"``), filter on, best of ``repeat``."""
+    full = sc.arrive_steps
+    best = _time_case(sc, 50, LOOP_N, full, repeat, dict(options, kernel="numpy"),
+                      filters=(True,))
+    return best[True] / 50
+
+
+def loop_ratio(rows: list[dict], loop: dict, numpy_s_per_trial: float | None = None) -> dict:
+    """``loop`` with ``ratio``: its per-trial time over the batch of 50 at its N on the default
+    path (None if that case did not run), and ``ratio_numpy``: over ``numpy_s_per_trial``,
+    the same batch on the numpy path (None if not given)."""
     ref = next((r for r in rows if r["n"] == loop["n"] and r["batch"] == 50
                 and "s_per_trial_full" in r), None)
     return dict(loop, ratio=loop["s_per_trial_full"] / ref["s_per_trial_full"] if ref else None,
+                kernel=ref.get("kernel") if ref else None,
+                numpy_s_per_trial_full=numpy_s_per_trial,
+                ratio_numpy=(loop["s_per_trial_full"] / numpy_s_per_trial
+                             if numpy_s_per_trial else None),
                 against={"batch": 50, "n": loop["n"]})
 
 
@@ -200,7 +232,7 @@ def format_report(report: dict) -> str:
     """The report as a text table with the exponent and the loop ratio under it."""
     rows = report["rows"]
     full = rows[0]["full_steps"] if rows else 504
-    head = (f"{'batch':>5s} {'n':>6s} {'engagement':>10s} {'steps':>6s} "
+    head = (f"{'batch':>5s} {'n':>6s} {'engagement':>10s} {'kernel':>6s} {'steps':>6s} "
             f"{f's/trial ({full} st)':>17s} {'us/UAV-step':>12s} {'nbrs':>6s} "
             f"{'us/UAV-st/nbr':>14s} {'gain vs b1':>10s} {'filter':>7s}")
     lines = [head, "-" * len(head)]
@@ -213,7 +245,8 @@ def format_report(report: dict) -> str:
         gain = f"{r['gain_vs_batch1']:.1f}x" if r["gain_vs_batch1"] else "-"
         per_nbr = (f"{r['s_per_uav_step_per_neighbour'] * 1e6:14.3f}"
                    if r["s_per_uav_step_per_neighbour"] else f"{'-':>14s}")
-        lines.append(f"{r['batch']:5d} {r['n']:6d} {r['engagement']:>10s} {r['steps']:6d} "
+        lines.append(f"{r['batch']:5d} {r['n']:6d} {r['engagement']:>10s} "
+                     f"{r.get('kernel', '-'):>6s} {r['steps']:6d} "
                      f"{_fmt_time(r['s_per_trial_full']) + mark:>17s} "
                      f"{r['s_per_uav_step'] * 1e6:12.2f} {r['neighbours']:6.1f} {per_nbr} "
                      f"{gain:>10s} {r['filter_cost']:6.2f}x")
@@ -227,10 +260,14 @@ def format_report(report: dict) -> str:
     if lp:
         ext = (f", extrapolated from {lp['steps']} steps" if lp["steps"] < lp["full_steps"]
                else "")
-        ratio = f"{lp['ratio']:.1f}x" if lp["ratio"] else "- (no batch-50 case ran)"
+        ratio = (f"{lp['ratio']:.1f}x faster (default path: {lp.get('kernel') or '-'})"
+                 if lp["ratio"] else "- (no batch-50 case ran)")
+        if lp.get("ratio_numpy"):
+            ratio += (f", {lp['ratio_numpy']:.1f}x on the numpy path "
+                      f"({lp['numpy_s_per_trial_full']:.3g} s per trial)")
         notes.append(f"plain-Python loop (analysis.loop_reference), n = {lp['n']}: "
                      f"{lp['s_per_trial_full']:.3g} s per trial ({lp['trials']} trials{ext}); "
-                     f"batch 50 per trial is {ratio} faster")
+                     f"batch 50 per trial is {ratio}")
     opts = report.get("engine_options") or {}
     notes.append("engine: " + (", ".join(f"{k}={v!r}" for k, v in opts.items()) or
                                "dense pair arrays"))

@@ -26,6 +26,9 @@ Random numbers are drawn from the trial's generator exactly as
 draws ``64`` steps at a time), so for the same generator the result equals the engine's to
 rounding (``tests/test_bench.py``: positions to 1e-9 m).
 
+The same loops, compiled with numba on numpy arrays (each unique pair once per pass), are the
+engine's kernel for this case: :mod:`planner.executor.compiled` (``run(kernel="numba")``).
+
 Left out: the planned mode (``slots``, ``reference``) and the other motion laws — the bench
 times the hybrid law in the two-phase mode only. Generating the random numbers and sampling
 the starts use numpy (as the engine does); they are not part of the step.

@@ -2,7 +2,8 @@
 
 The ratio the bench reports is honest only if the loop does the engine's work: the loop's
 flight equals the engine's to 1e-9 m, filter on and off, through the trigger, the ready
-queue, the landing and filter brakes. No wall-clock limit is asserted here.
+queue, the landing and filter brakes, on both the numpy path and the compiled kernel the
+bench's default path flies at N = 15. No wall-clock limit is asserted here.
 """
 
 from __future__ import annotations
@@ -21,9 +22,9 @@ from planner.model.rng import trial_rngs
 from planner.model.scenario import Scenario
 
 
-def _both(sc, n, steps, seed, safety_filter):
+def _both(sc, n, steps, seed, safety_filter, kernel):
     eng = run(sc, n, trial_rngs(seed, n, 1), horizon_s=steps * sc.dt, stop_when_settled=False,
-              safety_filter=safety_filter)
+              safety_filter=safety_filter, kernel=kernel)
     loop = run_loop(sc, n, trial_rngs(seed, n, 1)[0], steps=steps, safety_filter=safety_filter)
     return eng, loop
 
@@ -44,20 +45,22 @@ def _assert_same(eng, loop):
     assert loop.ground_contacts == eng.ground_contacts[0]
 
 
+@pytest.mark.parametrize("kernel", ["numpy", "numba"])
 @pytest.mark.parametrize("safety_filter", [True, False])
 @pytest.mark.parametrize("n", [5, 8])
-def test_loop_equals_engine_paper_scenario(n, safety_filter):
+def test_loop_equals_engine_paper_scenario(n, safety_filter, kernel):
     """Paper's engagement, hybrid law, 30 steps from rest."""
-    eng, loop = _both(Scenario(), n, 30, 3, safety_filter)
+    eng, loop = _both(Scenario(), n, 30, 3, safety_filter, kernel)
     _assert_same(eng, loop)
     assert np.abs(eng.final_pos[0] - eng.start[0]).max() > 1.0  # the UAVs did fly
 
 
-def test_loop_equals_engine_through_deployment_and_filter_brakes():
+@pytest.mark.parametrize("kernel", ["numpy", "numba"])
+def test_loop_equals_engine_through_deployment_and_filter_brakes(kernel):
     """Starts packed 11-20 m short of the plane: the trigger, the ready queue, landings and
     the safety filter's brakes all happen within 200 steps, and the loop follows them all."""
     sc = Scenario().replace(start_low=(170.0, 60.0, 5.0), start_high=(176.0, 66.0, 11.0))
-    eng, loop = _both(sc, 8, 200, 0, True)
+    eng, loop = _both(sc, 8, 200, 0, True, kernel)
     _assert_same(eng, loop)
     assert eng.trigger_step[0] > 0
     assert np.all(eng.status[0] == Status.HOVERING)
@@ -107,8 +110,14 @@ def test_loop_ratio_needs_the_batch_50_case():
     loop = {"n": 15, "s_per_trial_full": 0.4}
     assert bench.loop_ratio([{"batch": 1, "n": 15, "s_per_trial_full": 0.2}], loop)["ratio"] \
         is None
-    rows = [{"batch": 50, "n": 15, "s_per_trial_full": 0.02}]
-    assert bench.loop_ratio(rows, loop)["ratio"] == pytest.approx(20.0)
+    rows = [{"batch": 50, "n": 15, "s_per_trial_full": 0.02, "kernel": "numba"}]
+    out = bench.loop_ratio(rows, loop)
+    assert out["ratio"] == pytest.approx(20.0) and out["ratio_numpy"] is None
+    out = bench.loop_ratio(rows, loop, 0.05)  # the numpy path's time beside it
+    assert out["ratio_numpy"] == pytest.approx(8.0) and out["kernel"] == "numba"
+    text = bench.format_report({"rows": [], "loop": dict(out, trials=3, steps=504,
+                                                         full_steps=504)})
+    assert "20.0x faster (default path: numba), 8.0x on the numpy path" in text
 
 
 @pytest.mark.parametrize("argv,option", [
@@ -142,8 +151,16 @@ def test_json_report_up_to_n_25(capsys):
     slope = np.polyfit(np.log([r["n"] for r in ones]),
                        np.log([r["s_per_trial_full"] for r in ones]), 1)[0]
     assert doc["growth_exponent"] == pytest.approx(slope, rel=1e-9)
+    from planner.executor.engine import uses_compiled
+
+    for r in rows:  # each row names the kernel the default path flew
+        assert r["kernel"] == ("numba" if uses_compiled(None, Scenario(), r["n"]) else "numpy")
     loop = doc["loop"]
     b50 = next(r for r in rows if (r["batch"], r["n"]) == (50, 15))
     assert loop["ratio"] == pytest.approx(loop["s_per_trial_full"] / b50["s_per_trial_full"])
     assert math.isfinite(loop["ratio"]) and loop["ratio"] > 0
+    assert loop["kernel"] == b50["kernel"] == "numba"
+    assert loop["ratio_numpy"] == pytest.approx(loop["s_per_trial_full"]
+                                                / loop["numpy_s_per_trial_full"])
+    assert doc["engine_options"] == {"pairs": "auto", "kernel": "auto"}
     assert doc["max_n"] == 25 and doc["repeat"] == 1

@@ -15,6 +15,11 @@ One step ``t -> t + 1`` is a chain of pure functions::
 Random numbers come from each trial's own generator in a fixed order: start positions (unless
 given), tie-break directions of coincident pairs, then the law's ``U(0, 1)`` draws, taken
 ``_CHUNK`` steps at a time.
+
+The same step is also compiled (:mod:`planner.executor.compiled`, numba) for the hybrid law in
+the two-phase mode on dense pairs: ``run(kernel=...)`` picks the numpy loop above (the
+reference) or one compiled call per trial for the whole horizon (the same random draws; equal
+to rounding).
 """
 
 from __future__ import annotations
@@ -23,7 +28,7 @@ import time
 
 import numpy as np
 
-from planner.executor import audit, deployment, limiter, safety
+from planner.executor import audit, compiled, deployment, limiter, safety
 from planner.executor.deployment import DeployRules, Move
 from planner.executor.fields import pair_geometry
 from planner.executor.laws import BoundLaw, HybridLaw, MotionLaw, StepContext, bind_law
@@ -35,12 +40,12 @@ from planner.layouts.lattice import PolarGrid
 from planner.model import checks
 from planner.model.scenario import Scenario
 
-__all__ = ["Status", "Mode", "RunResult", "run", "uses_sparse", "horizon_steps",
-           "EXECUTOR_VERSION"]
+__all__ = ["Status", "Mode", "RunResult", "run", "uses_sparse", "uses_compiled",
+           "horizon_steps", "EXECUTOR_VERSION"]
 
 #: Bump when a change of the executor changes any run's numbers (stored results then
 #: recompute: analysis.experiment.store puts it in every digest).
-EXECUTOR_VERSION = 3
+EXECUTOR_VERSION = 4  # 4: run(kernel="auto") flies the hybrid two-phase runs compiled
 #: ``run(pairs="auto")`` takes the sparse path from this many UAVs per trial
 SPARSE_AUTO_N = 128
 _CHUNK = 64  # [steps] random draws are taken from each trial's stream this many steps at once
@@ -74,10 +79,32 @@ def _sparse_mode(pairs, n: int, bound: BoundLaw) -> bool:
     return finite and (pairs == "sparse" or (pairs == "auto" and n >= SPARSE_AUTO_N))
 
 
+def _compiled_mode(kernel, bound: BoundLaw, *, slots, reference, sparse: bool) -> bool:
+    """Whether :func:`run` flies the compiled kernel (``kernel`` checked here)."""
+    if kernel not in compiled.KERNELS:
+        raise ValueError(f"kernel must be 'auto', 'numpy' or 'numba', got {kernel!r}")
+    if kernel == "numpy":
+        return False
+    why = compiled.unsupported(bound, slots=slots, reference=reference, sparse=sparse)
+    if kernel == "numba" and why:
+        raise ValueError(f"kernel='numba' flies the hybrid law in the two-phase mode on dense "
+                         f"pairs only, but {why}; use kernel='numpy' or 'auto'")
+    return why is None
+
+
 def uses_sparse(law, scenario: Scenario, n: int, pairs: str = "auto") -> bool:
     """Whether :func:`run` with these arguments takes the sparse pair path (what the
     resource guards of :mod:`planner.resources` need to know before a run)."""
     return _sparse_mode(pairs, n, bind_law(HybridLaw() if law is None else law, scenario))
+
+
+def uses_compiled(law, scenario: Scenario, n: int, pairs: str = "auto",
+                  kernel: str = "auto") -> bool:
+    """Whether :func:`run` with these arguments, in the two-phase mode, flies the compiled
+    kernel of :mod:`planner.executor.compiled` (what a benchmark reports it timed)."""
+    bound = bind_law(HybridLaw() if law is None else law, scenario)
+    return _compiled_mode(kernel, bound, slots=None, reference=None,
+                          sparse=_sparse_mode(pairs, n, bound))
 
 
 def horizon_steps(scenario: Scenario, horizon_s) -> int:
@@ -168,7 +195,8 @@ def run(scenario: Scenario, n: int, rngs: list[np.random.Generator], *,
         starts: np.ndarray | None = None, grid: PolarGrid | None = None,
         horizon_s: float | None = None, record: bool = False,
         stop_when_settled: bool = True, reference=None,
-        safety_filter: bool | None = None, pairs: str = "auto") -> RunResult:
+        safety_filter: bool | None = None, pairs: str = "auto",
+        kernel: str = "auto") -> RunResult:
     """Simulate ``len(rngs)`` independent trials of ``n`` UAVs.
 
     Parameters
@@ -196,6 +224,10 @@ def run(scenario: Scenario, n: int, rngs: list[np.random.Generator], *,
         (:mod:`planner.executor.neighbors`; the same results, no ``(n, n)`` array); ``auto``
         is sparse from ``n >=`` :data:`SPARSE_AUTO_N` for a law with a finite
         :attr:`~planner.executor.laws.BoundLaw.pair_range`
+    kernel : ``"numpy"``, ``"numba"`` or ``"auto"`` — step the batch through the numpy stages
+        (the reference), or fly each trial through one call of the compiled kernel of
+        :mod:`planner.executor.compiled` (the hybrid law in the two-phase mode on dense pairs
+        only; ``ValueError`` otherwise); ``auto`` is numba wherever it is supported
     """
     n, rngs, slots = _checked_inputs(scenario, n, rngs, slots=slots, grid=grid,
                                      record=record, stop_when_settled=stop_when_settled,
@@ -203,6 +235,8 @@ def run(scenario: Scenario, n: int, rngs: list[np.random.Generator], *,
     batch = len(rngs)
     bound = bind_law(HybridLaw() if law is None else law, scenario)
     sparse = _sparse_mode(pairs, n, bound)
+    fly_compiled = _compiled_mode(kernel, bound, slots=slots, reference=reference,
+                                  sparse=sparse)
     rules = DeployRules.of(scenario, grid)
     steps_total = horizon_steps(scenario, horizon_s)
     from planner.resources import check_run
@@ -240,16 +274,23 @@ def run(scenario: Scenario, n: int, rngs: list[np.random.Generator], *,
     traj = [state.pos] if record else None
 
     steps = steps_total
-    for k in range(steps_total):
-        if stop_when_settled and state.settled:
-            steps = k
-            break
-        state, law_state, tally, kin, braked = _step(
-            state, law_state, tally, kin, k + 1, bound=bound, rules=rules, tiebreak=tiebreak,
-            uniforms=draws.at(k), reference=reference, filtered=filtered, sparse=sparse)
-        brakes += braked
-        if record:
-            traj.append(state.pos)
+    if fly_compiled:
+        state, law_state, tally, kin, brakes, steps, traj = compiled.fly_hybrid(
+            state, law_state, tally, kin, bound=bound, rules=rules, tiebreak=tiebreak,
+            rngs=rngs, steps_total=steps_total, filtered=filtered,
+            stop_when_settled=stop_when_settled, record=record)
+    else:
+        for k in range(steps_total):
+            if stop_when_settled and state.settled:
+                steps = k
+                break
+            state, law_state, tally, kin, braked = _step(
+                state, law_state, tally, kin, k + 1, bound=bound, rules=rules,
+                tiebreak=tiebreak, uniforms=draws.at(k), reference=reference,
+                filtered=filtered, sparse=sparse)
+            brakes += braked
+            if record:
+                traj.append(state.pos)
 
     return RunResult(
         scenario=scenario, law=bound.name, mode=Mode.TWO_PHASE if slots is None else Mode.PLANNED,
