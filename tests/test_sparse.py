@@ -1,5 +1,8 @@
 """The sparse pair path (planner/executor/neighbors.py) against the dense reference.
 
+The sparse path keeps one Verlet list per run (rebuilt every few steps); every comparison
+below runs on lists built steps earlier, as a sparse run does.
+
 Full runs of the non-chaotic laws (planned tracking flight, Pure APF, PSO, IPSO) agree to
 1e-9 m with identical events. The hybrid with its braking guard is chaotic: the dense path
 itself turns a 1e-13 m change of the starts into metres (test_hybrid_is_chaotic...), so two
@@ -18,7 +21,7 @@ from planner.executor import deployment, engine, safety
 from planner.executor.deployment import DeployRules
 from planner.executor.engine import _Uniforms, _step, run
 from planner.executor.laws import HybridLaw, bind_law
-from planner.executor.neighbors import Neighbourhood
+from planner.executor.neighbors import Neighbourhood, PairCache, verlet_margin
 from planner.executor.reference import straight_line_reference
 from planner.executor.tracking import TrackingLaw
 from planner.layouts.lattice import hex_layout
@@ -64,7 +67,8 @@ def test_planned_flight_agrees(n, trials):
 
 
 def _replay(sc, n, trials, law, steps, *, seed=1, slots=None):
-    """Step a dense run; from each of its states also take the sparse step; compare."""
+    """Step a dense run; from each of its states also take the sparse step (on one Verlet
+    list kept across the steps, as a sparse run keeps it); compare."""
     bound = bind_law(law, sc)
     rngs = trial_rngs(seed, n, trials)
     rules = DeployRules.of(sc, None)
@@ -79,6 +83,8 @@ def _replay(sc, n, trials, law, steps, *, seed=1, slots=None):
 
     kin = audit.start_audit(state.pos, sc)
     draws = _Uniforms(rngs, n, bound.n_uniforms)
+    cache = PairCache(trials, n, cutoff=engine._sparse_cutoff(bound, True),
+                      margin=verlet_margin(sc))
     worst, brakes = 0.0, 0
     for k in range(steps):
         kw = dict(bound=bound, rules=rules, tiebreak=tiebreak, uniforms=draws.at(k),
@@ -86,7 +92,7 @@ def _replay(sc, n, trials, law, steps, *, seed=1, slots=None):
         d = _step(state, law_state, dense_t, kin, k + 1, sparse=False, **kw)
         bare = safety.SafetyTally(None, dense_t.violations, dense_t.collisions,
                                   dense_t.min_pair)
-        s = _step(state, law_state, bare, kin, k + 1, sparse=True, **kw)
+        s = _step(state, law_state, bare, kin, k + 1, sparse=cache, **kw)
         worst = max(worst, float(np.abs(d[0].pos - s[0].pos).max()))
         assert np.abs(d[0].vel - s[0].vel).max() <= 1e-9, k
         for name in ("status", "hover_step", "assign_step", "trigger_step"):
@@ -102,6 +108,7 @@ def _replay(sc, n, trials, law, steps, *, seed=1, slots=None):
         if state.settled:
             break
     assert worst <= 1e-9
+    assert cache.builds.max() < max(2, 0.6 * cache.updates)  # the lists were reused
     return state, brakes
 
 

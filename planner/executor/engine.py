@@ -32,7 +32,7 @@ from planner.executor import audit, compiled, deployment, limiter, safety
 from planner.executor.deployment import DeployRules, Move
 from planner.executor.fields import pair_geometry
 from planner.executor.laws import BoundLaw, HybridLaw, MotionLaw, StepContext, bind_law
-from planner.executor.neighbors import Neighbourhood
+from planner.executor.neighbors import Neighbourhood, PairCache, verlet_margin
 from planner.executor.result import RunResult
 from planner.executor.safety import SafetyTally
 from planner.executor.state import Mode, Status, SwarmState
@@ -45,9 +45,12 @@ __all__ = ["Status", "Mode", "RunResult", "run", "uses_sparse", "uses_compiled",
 
 #: Bump when a change of the executor changes any run's numbers (stored results then
 #: recompute: analysis.experiment.store puts it in every digest).
-EXECUTOR_VERSION = 4  # 4: run(kernel="auto") flies the hybrid two-phase runs compiled
-#: ``run(pairs="auto")`` takes the sparse path from this many UAVs per trial
-SPARSE_AUTO_N = 128
+EXECUTOR_VERSION = 5  # 4: run(kernel="auto") flies the hybrid two-phase runs compiled;
+#   5: the sparse path's Verlet lists (pairs in (b, i, j) order) and SPARSE_AUTO_N = 150
+#: ``run(pairs="auto")`` takes the sparse path from this many UAVs per trial: where it became
+#: faster than the dense numpy path for the filtered hybrid over a full horizon (batch 1:
+#: between 100 and 150, paper and scaled engagement; batch 50: between 50 and 100)
+SPARSE_AUTO_N = 150
 _CHUNK = 64  # [steps] random draws are taken from each trial's stream this many steps at once
 
 
@@ -90,6 +93,15 @@ def _compiled_mode(kernel, bound: BoundLaw, *, slots, reference, sparse: bool) -
         raise ValueError(f"kernel='numba' flies the hybrid law in the two-phase mode on dense "
                          f"pairs only, but {why}; use kernel='numpy' or 'auto'")
     return why is None
+
+
+def _sparse_cutoff(bound: BoundLaw, filtered: bool) -> float:
+    """[m] The largest radius a sparse step asks for in the ordinary case: the pair forces,
+    the safety filter's near pairs (if ``filtered``) and the continuous-time tally (the
+    braking guard's balls use the lists where they fit inside, docs/model.md §2)."""
+    sc = bound.scenario
+    return max(float(bound.pair_range), limiter.filter_cutoff(sc) if filtered else 0.0,
+               safety.tally_cutoff(sc))
 
 
 def uses_sparse(law, scenario: Scenario, n: int, pairs: str = "auto") -> bool:
@@ -159,14 +171,18 @@ def _checked_inputs(scenario, n, rngs, *, slots, grid, record, stop_when_settled
 
 def _step(state: SwarmState, law_state, tally: SafetyTally, kin: audit.KinematicTally,
           count: int, *, bound: BoundLaw, rules: DeployRules, tiebreak: np.ndarray,
-          uniforms: np.ndarray, reference, filtered: bool, sparse: bool = False):
+          uniforms: np.ndarray, reference, filtered: bool, sparse: bool | PairCache = False):
     """One step: law, limiter, move, deployment stages, safety account (dense pair arrays,
-    or, with ``sparse``, the pair lists of :mod:`planner.executor.neighbors`)."""
+    or, with ``sparse``, the pair lists of :mod:`planner.executor.neighbors`: those of the
+    run's :class:`~planner.executor.neighbors.PairCache`, or with ``True`` lists built for
+    this step alone)."""
     sc = bound.scenario
     hovering = state.hovering
     hood = None
     if sparse:
-        hood = Neighbourhood(state.pos)
+        cache = sparse if isinstance(sparse, PairCache) else PairCache(
+            state.batch, state.n, cutoff=_sparse_cutoff(bound, filtered), margin=0.0)
+        hood = cache.at(state.pos, static=hovering)
         geom = hood.geometry(bound.pair_range, receivers=~hovering, d_floor=bound.d_floor,
                              tiebreak=tiebreak)
     else:
@@ -264,6 +280,9 @@ def run(scenario: Scenario, n: int, rngs: list[np.random.Generator], *,
         hood0 = Neighbourhood(state.pos)
         tally = safety.start_tally_sparse(state.pos, scenario, hood0)
         start_conflicts = safety.close_pairs(pos, scenario.start_separation, hood0)
+        # from here on, the run's Verlet list (rebuilt every few steps, not every step)
+        sparse = PairCache(batch, n, margin=verlet_margin(scenario), cutoff=_sparse_cutoff(
+            bound, bound.safety_default if safety_filter is None else bool(safety_filter)))
     else:
         tally = safety.start_tally(state.pos, scenario)
         start_conflicts = safety.close_pairs(pos, scenario.start_separation)

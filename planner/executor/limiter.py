@@ -42,7 +42,7 @@ import numpy as np
 from planner.model.scenario import Scenario
 
 __all__ = ["clamp_velocity", "braking_length", "stop_speed", "arrival_guard", "landing",
-           "segment_distance_pairs", "limit_velocity", "FILTER_MARGIN_M",
+           "segment_distance_pairs", "limit_velocity", "filter_cutoff", "FILTER_MARGIN_M",
            "ARRIVE_BRAKE_FRACTION"]
 
 #: [m] a candidate corridor must clear others by d_safe plus this (floating-point slack)
@@ -163,8 +163,8 @@ def limit_velocity(pos: np.ndarray, vel: np.ndarray, v_star: np.ndarray, hoverin
     filtered : bool — apply the pair safety filter (the ground is always a constraint)
     distance : (batch, n, n) float, optional — current pair distances (exempts pairs that are
         already closer than ``d_safe``)
-    hood : planner.executor.neighbors.Neighbourhood, optional — the trees of ``pos``: the
-        filter's near pairs come from them (the sparse path; no ``(n, n)`` array)
+    hood : planner.executor.neighbors.Neighbourhood, optional — the pair lists of ``pos``:
+        the filter's near pairs come from them (the sparse path; no ``(n, n)`` array)
     """
     sc = scenario
     dt, a_max = sc.dt, sc.a_max
@@ -214,12 +214,13 @@ def _near_pairs(pos, speed, sc, need, distance, hood=None):
     closer than ``d_safe`` are exempt (docs/model.md §3.3)."""
     reach = _sweep(np.minimum(sc.v_max, speed + sc.a_max * sc.dt), sc)
     if hood is not None:
-        # every near pair is within twice the trial's largest reach plus need
-        b, i, j = hood.directed_pairs(2.0 * reach.max(axis=1) + need)
-        d = np.linalg.norm(pos[b, i] - pos[b, j], axis=-1)
+        # every near pair is within twice the trial's largest reach plus need; the hood's
+        # pairs come in the dense (b, i, j) order and leave out receivers that stand still
+        # (hovering: c = f = 0 whatever their conflicts, and a pair's conflict for the
+        # other UAV is its own row)
+        b, i, j, d = hood.directed_pairs_with_distance(2.0 * reach.max(axis=1) + need)
         keep = (d < reach[b, i] + reach[b, j] + need) & (d >= sc.safe_distance)
-        order = np.lexsort((j[keep], i[keep], b[keep]))  # the dense (b, i, j) order
-        return b[keep][order], i[keep][order], j[keep][order]
+        return b[keep], i[keep], j[keep]
     if distance is None:
         from planner.executor.fields import pair_distance
 
@@ -227,6 +228,13 @@ def _near_pairs(pos, speed, sc, need, distance, hood=None):
     near = distance < reach[:, :, None] + reach[:, None, :] + need
     near &= distance >= sc.safe_distance  # also drops i == j
     return np.nonzero(near)
+
+
+def filter_cutoff(scenario: Scenario) -> float:
+    """[m] The farthest pair the safety filter can look at in any step: twice the corridor
+    length at ``v_max`` plus ``d_safe`` (the radius of the sparse path's near pairs)."""
+    return float(2.0 * _sweep(scenario.v_max, scenario) + scenario.safe_distance
+                 + FILTER_MARGIN_M)
 
 
 def segment_distance_pairs(p, u, q, w) -> np.ndarray:

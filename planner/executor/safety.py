@@ -25,7 +25,7 @@ from planner.executor import fields
 from planner.model.scenario import Scenario
 
 __all__ = ["braking_guard", "SafetyTally", "start_tally", "tally_step", "start_tally_sparse",
-           "tally_step_sparse", "close_pairs"]
+           "tally_step_sparse", "tally_cutoff", "close_pairs"]
 
 
 def braking_guard(v_star: np.ndarray, geom: fields.PairGeometry, hovering: np.ndarray, *,
@@ -79,22 +79,35 @@ def _guard_balls(v, pos, a_brake, stop_distance):
 
 def _braking_guard_sparse(v, geom, *, a_brake, stop_distance, iterations):
     """:func:`braking_guard` on the pairs of each moving UAV's :func:`_guard_balls`, queried
-    from the trees of ``geom.hood`` with room to spare (5 % and 0.5 m) and queried again
-    before a sweep whose balls left the queried ones: the same result as the dense guard."""
+    from the pair lists of ``geom.hood`` with room to spare (5 % and 0.5 m); before a sweep,
+    the UAVs whose balls left the queried ones are queried again (only those): the same
+    result as the dense guard (a pair outside a ball adds exactly 0, and the pairs stay in
+    the ``(b, i, j)`` order whichever were queried when)."""
     hood = geom.hood
-    pairs = None
+    n = geom.pos.shape[1]
+    pg = None
     for _ in range(iterations):
         centre, radius, moving = _guard_balls(v, geom.pos, a_brake, stop_distance)
-        if pairs is not None:
+        pairs = None
+        if pg is None:
+            q_centre, q_radius, q_moving = centre, 1.05 * radius + 0.5, moving
+            pairs = hood.ball_pairs(q_centre, q_radius, q_moving)
+        else:
             # a ball inside the queried one: |c - c_q| + r <= r_q
             gap = np.linalg.norm(centre - q_centre, axis=-1) + radius - q_radius
-            if np.any(moving & ((gap > 0) | ~q_moving)):
-                pairs = None
-        if pairs is None:
-            q_centre, q_radius, q_moving = centre, 1.05 * radius + 0.5, moving
-            pg = geom.with_pairs(hood.ball_pairs(q_centre, q_radius, q_moving), cutoff=np.inf)
+            redo = moving & ((gap > 0) | ~q_moving)
+            if np.any(redo):
+                q_centre = np.where(redo[..., None], centre, q_centre)
+                q_radius = np.where(redo, 1.05 * radius + 0.5, q_radius)
+                q_moving = q_moving | redo
+                new = hood.ball_pairs(q_centre, q_radius, redo)
+                old = ~redo[pg.b, pg.i]
+                b, i, j = (np.concatenate([x[old], y]) for x, y in zip((pg.b, pg.i, pg.j), new))
+                order = np.argsort((b * n + i) * n + j, kind="stable")
+                pairs = b[order], i[order], j[order]
+        if pairs is not None:
+            pg = geom.with_pairs(pairs, cutoff=np.inf)
             full = np.sqrt(2.0 * a_brake * np.maximum(0.0, pg.distance - stop_distance))
-            pairs = True
         own = -pg.project(v)  # v_i . hat(p_j - p_i)
         theirs = pg.project_source(v)  # v_j . hat(p_i - p_j)
         vlim = np.where(theirs > 0, full * np.sqrt(0.5), full)
@@ -192,7 +205,7 @@ def tally_step(tally: SafetyTally, p0: np.ndarray, p1: np.ndarray,
 
 
 def start_tally_sparse(pos: np.ndarray, scenario: Scenario, hood) -> SafetyTally:
-    """:func:`start_tally` from the trees ``hood`` (:class:`planner.executor.neighbors.
+    """:func:`start_tally` from the pair lists ``hood`` (:class:`planner.executor.neighbors.
     Neighbourhood` of ``pos``): the least pair distance is each UAV's nearest neighbour's;
     no pair distance array is kept (``distance`` is None)."""
     batch, n = pos.shape[:2]
@@ -211,7 +224,9 @@ def _count_closer(pos, hood, distance):
 
 def tally_step_sparse(tally: SafetyTally, p0: np.ndarray, p1: np.ndarray,
                       scenario: Scenario, hood) -> SafetyTally:
-    """:func:`tally_step` on the pairs that can matter, from the trees ``hood`` of ``p0``.
+    """:func:`tally_step` on the pairs that can matter, from the pair lists ``hood`` of ``p0``
+    (:class:`planner.executor.neighbors.Neighbourhood`; pairs of two hovering UAVs, at a
+    constant distance the account already holds, are left out).
 
     A pair's distance changes by at most ``|dx_i| + |dx_j| <= 2 m_b`` along the step (``m_b``
     the largest displacement of trial ``b``), so only pairs closer than
@@ -246,9 +261,16 @@ def tally_step_sparse(tally: SafetyTally, p0: np.ndarray, p1: np.ndarray,
                        min_pair=np.minimum(tally.min_pair, low))
 
 
+def tally_cutoff(scenario: Scenario) -> float:
+    """[m] The radius :func:`tally_step_sparse` asks for while the least distance so far is
+    within ``max(d_safe, d_collide)``: that plus twice a step at ``v_max``."""
+    sc = scenario
+    return float(max(sc.safe_distance, sc.collide_distance) + 2.0 * sc.v_max * sc.dt)
+
+
 def close_pairs(pos: np.ndarray, distance: float, hood=None) -> np.ndarray:
     """Number of pairs closer than ``distance`` in each trial of ``pos`` ``(batch, n, 3)``
-    (from the trees ``hood`` of ``pos`` if given, else dense)."""
+    (from the pair lists ``hood`` of ``pos`` if given, else dense)."""
     n = pos.shape[1]
     if n < 2 or distance <= 0:
         return np.zeros(pos.shape[0], dtype=np.int64)
