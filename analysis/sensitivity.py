@@ -722,12 +722,17 @@ def _constant(Y: np.ndarray) -> bool:
 def sobol_indices(problem: dict, Y, *, resamples: int = 200, seed: int = 0) -> dict:
     """First-order and total Sobol indices with 95 % bootstrap half-widths:
     ``{"S1", "S1_conf", "ST", "ST_conf"}``, each ``(D,)`` (SALib ``sobol.analyze``,
-    ``calc_second_order=False``). A constant output has no indices (NaN)."""
+    ``calc_second_order=False``). An output constant over the base samples ``A`` and ``B``
+    has no indices (NaN): the estimators divide by its variance there."""
     Y = np.asarray(Y, dtype=float)
     d = problem["num_vars"]
     if not np.isfinite(Y).all():
         raise ValueError("Y holds a non-finite value")
-    if _constant(Y):
+    if Y.size % (d + 2):
+        raise ValueError(f"Y holds {Y.size} values, not a multiple of D + 2 = {d + 2} (the "
+                         "Saltelli blocks of sample_design)")
+    # the estimators divide by the variance over the base samples A and B
+    if _constant(np.r_[Y[0::d + 2], Y[d + 1::d + 2]]):
         nan = np.full(d, np.nan)
         return {"S1": nan, "S1_conf": nan, "ST": nan, "ST_conf": nan}
     from SALib.analyze import sobol
@@ -783,17 +788,18 @@ def analyze(cfg: StudyConfig, samples: "pd.DataFrame") -> "pd.DataFrame":
     return pd.DataFrame(rows)
 
 
-def top_parameters(indices: "pd.DataFrame", k: int = 3) -> "pd.DataFrame":
+def top_parameters(indices: pd.DataFrame, k: int = 3) -> pd.DataFrame:
     """The ``k`` most influential parameters per law and output, by ``ST`` (Morris:
-    ``mu_star``), with the value and its 95 % half-width; outputs that are constant over the
-    design are left out."""
+    ``mu_star``), with the value and its 95 % half-width. A parameter whose index is 0 (to
+    1e-12: no evaluation pair of the design saw it change the output) is not listed, so an
+    output may list fewer than ``k``; outputs constant over the design list none."""
     import pandas as pd
 
     key = "ST" if (indices["index"] == "ST").any() else "mu_star"
-    sub = indices[indices["index"] == key].dropna(subset=["value"])
+    sub = indices[(indices["index"] == key) & (indices["value"] > 1e-12)]
     rows = []
     for (law, out), g in sub.groupby(["law", "output"], sort=False):
-        g = g.sort_values("value", ascending=False).head(k)
+        g = g.sort_values("value", ascending=False, kind="stable").head(k)
         for rank, r in enumerate(g.itertuples(), start=1):
             rows.append({"law": law, "output": out, "rank": rank, "parameter": r.parameter,
                          "index": key, "value": r.value, "conf": r.conf})
@@ -801,18 +807,22 @@ def top_parameters(indices: "pd.DataFrame", k: int = 3) -> "pd.DataFrame":
                                        "conf"])
 
 
-def _top_text(indices: "pd.DataFrame", k: int = 3) -> str:
+def _top_text(indices: pd.DataFrame, k: int = 3) -> str:
     top = top_parameters(indices, k)
     lines = []
     for law in LAWS:
         for out in OUTPUTS:
             g = top[(top["law"] == law) & (top["output"] == out)]
-            if g.empty:
-                lines.append(f"{law:12s} {out:24s} constant over the design (no indices)")
+            sub = indices[(indices["law"] == law) & (indices["output"] == out)]
+            if sub["value"].isna().all():
+                lines.append(f"{law:12s} {out:24s} no indices: constant over the design's "
+                             "base samples")
                 continue
             items = ", ".join(f"{r.parameter} {r.index} = {r.value:.3f} ± {r.conf:.3f}"
                               for r in g.itertuples())
-            lines.append(f"{law:12s} {out:24s} {items}")
+            rest = ("" if len(g) >= k else ", the rest 0" if len(g) else
+                    "ST = 0 for every parameter (no evaluation pair saw it change)")
+            lines.append(f"{law:12s} {out:24s} {items}{rest}")
     return "\n".join(lines)
 
 
@@ -841,7 +851,7 @@ def plot_indices(indices: "pd.DataFrame", path=None, *, title: str | None = None
             ax = axes[r, c]
             sub = indices[(indices["law"] == law) & (indices["output"] == out)]
             if sub["value"].isna().all():
-                ax.text(0.5, 0.5, "constant over the design: no indices", ha="center",
+                ax.text(0.5, 0.5, "no indices: constant over the base samples", ha="center",
                         va="center", transform=ax.transAxes, color="0.4")
             for k, idx in enumerate(shown):
                 s = sub[sub["index"] == idx].set_index("parameter").reindex(params)

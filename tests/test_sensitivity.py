@@ -68,6 +68,11 @@ def test_a_constant_output_has_no_indices():
     X = sens.sample_design(problem, 8, seed=0)
     si = sens.sobol_indices(problem, np.zeros(len(X)))
     assert np.isnan(si["ST"]).all() and np.isnan(si["S1_conf"]).all()
+    # varying in one cross-sample row only: the base samples A, B carry no variance, which
+    # the estimators divide by, so there are no indices either
+    Y = np.zeros(len(X))
+    Y[1] = 1.0  # block 0, row AB_1
+    assert np.isnan(sens.sobol_indices(problem, Y)["ST"]).all()
 
 
 # ------------------------------------------------------------------------------ ranges
