@@ -280,8 +280,10 @@ class Neighbourhood:
             e = np.zeros(0, dtype=np.int64)
             return e, e, e
         b, i, j = (np.concatenate([o[k] for o in out]) for k in range(3))
-        dc = self.pos[b, j] - centres[b, i]
-        keep = (np.einsum("pk,pk->p", dc, dc) <= rq[b, i] ** 2) & (i != j)
+        row = b * self.n + i
+        dc = np.take(self.pos.reshape(-1, 3), b * self.n + j, axis=0) - np.take(
+            centres.reshape(-1, 3), row, axis=0)
+        keep = (np.einsum("pk,pk->p", dc, dc) <= np.take(rq.reshape(-1), row) ** 2) & (i != j)
         b, i, j = b[keep], i[keep], j[keep]
         if len(out) > 1:
             order = np.argsort((b * self.n + i) * self.n + j, kind="stable")
@@ -378,10 +380,12 @@ class SparseGeometry:
         self.d_floor, self.tiebreak = d_floor, tiebreak
         self.b, self.i, self.j = pairs
         batch, n = self.pos.shape[:2]
-        self._row = self.b * n + self.i
+        self._row = self.b * n + self.i  # indices into (batch * n,) per-UAV arrays
+        self._col = self.b * n + self.j
         self._size = batch * n
         if diff is None:  # else the pairs' p_i - p_j and |p_i - p_j|, as computed here
-            diff = self.pos[self.b, self.i] - self.pos[self.b, self.j]
+            flat = self.pos.reshape(-1, 3)
+            diff = np.take(flat, self._row, axis=0) - np.take(flat, self._col, axis=0)
             raw = np.sqrt(np.einsum("pk,pk->p", diff, diff))
         self.close = raw < d_floor
         self.distance = np.maximum(raw, d_floor)
@@ -399,11 +403,11 @@ class SparseGeometry:
 
     def receiver(self, x: np.ndarray) -> np.ndarray:
         """The per-UAV ``x`` ``(batch, n)`` of each pair's receiver, ``(P,)``."""
-        return x[self.b, self.i]
+        return np.take(x.reshape(-1), self._row)
 
     def source(self, x: np.ndarray) -> np.ndarray:
         """The per-UAV ``x`` ``(batch, n)`` of each pair's source, ``(P,)``."""
-        return x[self.b, self.j]
+        return np.take(x.reshape(-1), self._col)
 
     def sum_rows(self, values: np.ndarray) -> np.ndarray:
         """``sum_j values_ij`` ``(batch, n)`` for per-pair ``values`` ``(P,)``."""
@@ -413,19 +417,21 @@ class SparseGeometry:
     def weighted_sum(self, weight: np.ndarray) -> np.ndarray:
         """``sum_j weight_ij hat(p_i - p_j)`` ``(batch, n, 3)`` for ``weight`` ``(P,)``."""
         batch, n = self.pos.shape[:2]
-        wu = self.unit * np.asarray(weight)[:, None]
+        wu = self.unit.T * np.asarray(weight)  # (3, P): contiguous rows for bincount
         out = np.empty((batch * n, 3))
         for k in range(3):
-            out[:, k] = np.bincount(self._row, wu[:, k], minlength=self._size)
+            out[:, k] = np.bincount(self._row, wu[k], minlength=self._size)
         return out.reshape(batch, n, 3)
 
     def project(self, vec: np.ndarray) -> np.ndarray:
         """``vec_i . hat(p_i - p_j)`` ``(P,)``."""
-        return np.einsum("pk,pk->p", vec[self.b, self.i], self.unit)
+        return np.einsum("pk,pk->p", np.take(vec.reshape(-1, 3), self._row, axis=0),
+                         self.unit)
 
     def project_source(self, vec: np.ndarray) -> np.ndarray:
         """``vec_j . hat(p_i - p_j)`` ``(P,)``."""
-        return np.einsum("pk,pk->p", vec[self.b, self.j], self.unit)
+        return np.einsum("pk,pk->p", np.take(vec.reshape(-1, 3), self._col, axis=0),
+                         self.unit)
 
     def projections(self, vec: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return self.project(vec), self.project_source(vec)
