@@ -815,8 +815,9 @@ def _top_text(indices: pd.DataFrame, k: int = 3) -> str:
             g = top[(top["law"] == law) & (top["output"] == out)]
             sub = indices[(indices["law"] == law) & (indices["output"] == out)]
             if sub["value"].isna().all():
+                where = "base samples" if (sub["index"] == "ST").any() else "samples"
                 lines.append(f"{law:12s} {out:24s} no indices: constant over the design's "
-                             "base samples")
+                             f"{where}")
                 continue
             items = ", ".join(f"{r.parameter} {r.index} = {r.value:.3f} ± {r.conf:.3f}"
                               for r in g.itertuples())

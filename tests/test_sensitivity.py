@@ -209,6 +209,19 @@ def test_study_is_deterministic_and_resumes_only_the_missing_chunk(tmp_path):
     assert (tmp_path / "a" / "sensitivity.png").stat().st_size > 0
 
 
+def test_morris_study_screens_out_what_the_flight_cannot_read(tmp_path):
+    cfg = _tiny(method="morris")
+    study = sens.run_study(cfg, tmp_path, progress=False, figure=False)
+    assert len(study.samples) == cfg.evaluations == 2 * (3 + 1)
+    tidy = study.indices
+    assert set(tidy["index"]) == {"mu_star", "sigma", "mu"}
+    mu = tidy[(tidy["index"] == "mu_star") & tidy["value"].notna()].set_index(
+        ["law", "output", "parameter"])["value"]
+    # planned flight reads no hybrid gain; no flight reads sigma, only the capture does
+    assert (mu.xs("k_att", level="parameter").xs("planned-hex", level="law") == 0).all()
+    assert (mu.xs("sigma", level="parameter").drop("capture_prob", level="output") == 0).all()
+
+
 def test_a_tampered_part_is_recomputed(tmp_path, caplog):
     import pyarrow.parquet as pq
 
