@@ -19,7 +19,6 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-import analysis.experiment.runner as runner
 from analysis import compare, table1
 from analysis.experiment import scheduler as scheduling
 from analysis.experiment import store
@@ -100,6 +99,21 @@ def test_rerun_on_the_cluster_computes_only_the_missing_chunks(cluster, referenc
     assert again.attrs["chunks_loaded"] == TOTAL - len(gone)
     assert all(p.stat().st_mtime_ns == t for p, t in kept.items())  # the rest not rewritten
     pd.testing.assert_frame_equal(_untimed(again), _untimed(reference))
+
+
+def test_a_tcp_address_connects_to_the_running_cluster(cluster, tmp_path):
+    address = cluster.client.scheduler.address  # the module's cluster, as a remote one
+    assert address.startswith("tcp://")
+    got = run_experiment(["hybrid", "planned-hex"], [4], 3, SEED, out_dir=tmp_path / "out",
+                         progress=False, chunk_trials=CHUNK, scheduler=address)
+    one = run_experiment(["hybrid", "planned-hex"], [4], 3, SEED, progress=False, workers=1,
+                         chunk_trials=CHUNK)
+    assert got.attrs["chunks_computed"] == 4
+    pd.testing.assert_frame_equal(_untimed(got), _untimed(one))
+    with Scheduler(address) as remote:
+        assert remote.workers == 2
+        assert remote.describe() == f"Dask cluster {address}, 2 worker process(es)"
+    assert cluster.client.submit(math.factorial, 4).result() == 24  # still up: not closed
 
 
 def test_map_chunks_keeps_task_order_and_reports_each_result(cluster):
@@ -239,7 +253,11 @@ def _group_alive(pgid: int) -> list[int]:
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="uses /proc")
-def test_ctrl_c_of_a_dask_run_leaves_a_resumable_store(cluster, tmp_path):
+@pytest.mark.parametrize("how", ["ctrl-c", "kill"])
+def test_an_interrupted_dask_run_resumes_with_only_the_missing_chunks(cluster, tmp_path, how):
+    """Ctrl-C (SIGINT to the process group, as a terminal sends it): exit 130 and the one
+    line; kill -9 of the submitting process: its local cluster's workers end with it. Either
+    way every stored part is whole and a rerun computes only the others."""
     out = tmp_path / "out"
     algs, sizes, trials = ["hybrid", "pure-apf"], [5, 6, 7, 8], 2
     args = [sys.executable, "-m", "analysis.table1", "--trials", str(trials), "--sizes",
@@ -253,17 +271,24 @@ def test_ctrl_c_of_a_dask_run_leaves_a_resumable_store(cluster, tmp_path):
         assert proc.poll() is None, proc.communicate()[1]
         assert time.monotonic() < deadline, "no part was stored"
         time.sleep(0.02)
-    os.killpg(proc.pid, signal.SIGINT)  # as the terminal does: the whole process group
-    _, err = proc.communicate(timeout=SAFETY_S)
-    assert proc.returncode == 130, err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err  # no traceback from the client or a Dask worker
-    stored = len(list((out / "parts").glob("*.parquet")))
     total = len(algs) * len(sizes)
-    assert lines[0] == (f"interrupted: {stored} of {total} chunks stored; rerun the same "
-                        "command to resume")
+    if how == "ctrl-c":
+        os.killpg(proc.pid, signal.SIGINT)  # as the terminal does: the whole process group
+        _, err = proc.communicate(timeout=SAFETY_S)
+        assert proc.returncode == 130, err
+        lines = err.strip().splitlines()
+        assert len(lines) == 1, err  # no traceback from the client or a Dask worker
+        stored = len(list((out / "parts").glob("*.parquet")))
+        assert lines[0] == (f"interrupted: {stored} of {total} chunks stored; rerun the same "
+                            "command to resume")
+        assert not [p for p in out.rglob("*") if p.name.startswith(".") or p.suffix == ".lock"]
+    else:
+        proc.send_signal(signal.SIGKILL)  # the client only: no cleanup of any kind
+        proc.communicate(timeout=SAFETY_S)
+        assert proc.returncode == -signal.SIGKILL
+        stored = len([p for p in (out / "parts").glob("*.parquet")
+                      if not p.name.startswith(".")])
     assert 0 < stored < total
-    assert not [p for p in out.rglob("*") if p.name.startswith(".") or p.suffix == ".lock"]
     while _group_alive(proc.pid):  # the local cluster's workers end with the run
         assert time.monotonic() < deadline, f"left running: {_group_alive(proc.pid)}"
         time.sleep(0.1)
@@ -274,4 +299,3 @@ def test_ctrl_c_of_a_dask_run_leaves_a_resumable_store(cluster, tmp_path):
     assert resumed.attrs["chunks_computed"] == total - stored
     expected = run_experiment(algs, sizes, trials, 0, progress=False, workers=1)
     pd.testing.assert_frame_equal(_untimed(resumed), _untimed(expected))
-    assert runner.Interrupted(stored, total).args == (stored, total)

@@ -38,6 +38,11 @@ CONNECT_TIMEOUT_S = 10.0
 _ADDRESS = re.compile(r"^tcp://(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9._-]+):(?P<port>[0-9]+)$")
 
 
+#: Dask settings of the local cluster's workers (sent to them by their nannies).
+_LOCAL_CONFIG = {"distributed.worker.profile.enabled": False,
+                 "distributed.admin.system-monitor.gil.enabled": False}
+
+
 class SchedulerError(ValueError):
     """A Dask scheduler that cannot be used: dask is not installed, the cluster does not
     answer, or it has no worker. A one-line message naming the option."""
@@ -198,14 +203,20 @@ class Scheduler:
     def _start_local(self, distributed) -> None:
         from analysis.experiment.runner import default_workers
 
+        import dask
+
         n = self._workers or default_workers()
         # The workers are started with SIGINT ignored (inherited) and keep ignoring it when
-        # the nanny restarts one (the preload): Ctrl-C is for this process to handle.
-        with _sigint_ignored():
+        # the nanny restarts one (the preload): Ctrl-C is for this process to handle. No
+        # statistical profiler (it samples the running chunk's stack every 10 ms, a GIL
+        # hand-over each time: costly on a busy machine) and no dashboard to show it on. Only
+        # critical logs: a chunk's error reaches this process as its exception, and what the
+        # workers log while the cluster is closed under them (Ctrl-C) is noise.
+        with _sigint_ignored(), dask.config.set(_LOCAL_CONFIG):
             self._cluster = distributed.LocalCluster(
                 n_workers=n, threads_per_worker=1, processes=True,
                 dashboard_address="127.0.0.1:0",  # a free loopback port, not 8787
-                silence_logs=logging.ERROR, memory_limit=0,
+                silence_logs=logging.CRITICAL, memory_limit=0,
                 preload=["analysis.experiment.scheduler"])
             try:
                 self._client = distributed.Client(self._cluster, set_as_default=False)
