@@ -6,7 +6,8 @@ simulation (a lost UAV is no longer an obstacle: it is assumed to fall or to lea
 airspace below the swarm). The survivors then
 
 1. **stop**: each brakes in line at ``a_max`` (what the safety filter's certificate keeps
-   admissible for every UAV at every step), so the re-plan starts from rest;
+   admissible for every UAV at every step; :func:`brake_to_rest`), so the re-plan starts
+   from rest;
 2. **re-plan**: a barrier of ``m = n - lost`` slots is chosen between two candidates — a fresh
    layout of the same method for ``m`` slots, and the ``m`` slots of the current layout
    nearest ``T1`` (the current barrier with its outer slots given up) — whichever has the
@@ -36,7 +37,7 @@ from planner.model import checks
 from planner.model.scenario import Scenario
 
 __all__ = ["LossModel", "parse_loss", "choose_lost", "replan_slots", "stay_assignment",
-           "BrakeLaw", "FaultResult", "fly_with_loss"]
+           "BrakeResult", "brake_to_rest", "FaultResult", "fly_with_loss"]
 
 #: [m] a survivor this close to a slot of the new barrier counts as already on it
 STAY_TOLERANCE = 1e-6
@@ -52,17 +53,24 @@ def _detour(scenario: Scenario, pos: np.ndarray, goals: np.ndarray):
     Hovering neighbours on the barrier are ``2 R_s`` apart (4 m by default), so a straight
     in-plane line between two of them passes at most ``R_s`` from each: with the default
     ``R_s = d_safe`` no margin is left, and the safety filter (which keeps ``d_safe`` plus
-    1e-6 m) stops the mover there. So a survivor that must move leaves the plane:
-    (1) to its own projection on the *detour plane*, ``DETOUR_OFFSET d_safe`` on the asset's
-    side of the barrier (where the swarm came from); (2) within the detour plane to the point
-    opposite its new slot; (3) along the normal onto the slot. Survivors that stay have
-    zero-length legs and hover throughout. Yields ``(trials, m, 3)`` waypoints per leg.
+    1e-6 m) stops the mover there. So a survivor that must move and is on the barrier plane
+    leaves it first: (1) along the normal to the *detour plane*, ``DETOUR_OFFSET d_safe`` on
+    the asset's side of the barrier (where the swarm came from); every mover then flies (2)
+    to the point of the detour plane opposite its new slot, and (3) along the normal onto
+    the slot. Movers off the plane (still in transit at the loss) hold still in leg 1.
+    Survivors that stay have zero-length legs and hover throughout. Yields ``(trials, m, 3)``
+    waypoints per leg.
+
+    Leg 2 keeps the assignment's sum-of-squares optimality among the movers: its starts and
+    ends are the movers' positions and slots shifted along the normal, and the slots all lie
+    on one plane, so every assignment's cost changes by the same amount.
     """
     nrm = np.asarray(scenario.normal, float)
     h = DETOUR_OFFSET * scenario.safe_distance
     stays = np.linalg.norm(goals - pos, axis=-1) <= STAY_TOLERANCE
-    off = (scenario.plane_offset(pos) if pos.size else np.zeros(pos.shape[:-1]))
-    entry = pos + (h - off)[..., None] * nrm  # projection onto the detour plane
+    off = scenario.plane_offset(pos)
+    on_plane = np.abs(off) <= scenario.plane_tolerance
+    entry = np.where(on_plane[..., None], pos + (h - off)[..., None] * nrm, pos)
     above = goals + h * nrm
     for waypoints in (entry, above, goals):
         yield np.where(stays[..., None], goals, waypoints)
@@ -208,35 +216,51 @@ def stay_assignment(positions: np.ndarray, slots_world: np.ndarray) -> np.ndarra
 
 
 @dataclass(frozen=True)
-class BrakeLaw:
-    """``v* = 0`` for every UAV: the limiter turns it into braking in line at ``a_max``
-    (the clamp of ``|dv| <= a_max dt`` along ``-v``) until rest. Behind the safety filter,
-    whose own fallback is that same brake."""
+class BrakeResult:
+    """The survivors braking in line to rest, with the executor's safety and kinematic
+    accounts of it (the same attributes as a :class:`~planner.executor.result.RunResult`'s).
+    """
 
-    name: str = "brake"
-    n_uniforms: int = 0
-    safety_filter: bool = True
-
-    def bind(self, scenario: Scenario):
-        return _BoundBrake(self, scenario)
-
-
-def _bound_brake_class():
-    from planner.executor.laws import BoundLaw
-
-    class BoundBrake(BoundLaw):
-        @property
-        def pair_range(self) -> float:
-            return 0.0  # no pair force
-
-        def desired_velocity(self, ctx, state):
-            return np.zeros_like(ctx.vel), state
-
-    return BoundBrake
+    scenario: Scenario
+    steps: int
+    final_pos: np.ndarray
+    final_vel: np.ndarray
+    collisions: np.ndarray
+    violations: np.ndarray
+    min_pair_distance: np.ndarray
+    max_speed_mps: np.ndarray
+    max_accel_mps2: np.ndarray
+    min_altitude_m: np.ndarray
+    ground_contacts: np.ndarray
 
 
-def _BoundBrake(law, scenario):  # noqa: N802 - a class made on first use (lazy import)
-    return _bound_brake_class()(law, scenario)
+def brake_to_rest(scenario: Scenario, pos: np.ndarray, vel: np.ndarray) -> BrakeResult:
+    """Every UAV brakes in line at ``a_max`` until it is at rest: ``v <- v - min(|v|,
+    a_max dt) v/|v|``, ``x <- x + v dt``, the move of the executor's step. It is the safety
+    filter's own fallback, so for a swarm that flew behind the filter the braking corridors
+    are clear of each other and of the ground (docs/model.md §3.3); the continuous-time pair
+    account and the kinematic audit of the executor check it here, step by step (a few
+    steps of ``(batch, n, 3)`` arrays)."""
+    from planner.executor import audit, safety
+
+    p = checks.finite_array("positions", pos, (3,)).reshape(-1, pos.shape[-2], 3).copy()
+    v = checks.finite_array("velocities", vel, (3,)).reshape(p.shape).copy()
+    dt, dec = scenario.dt, scenario.a_max * scenario.dt
+    speed = np.linalg.norm(v, axis=-1)
+    unit = np.divide(v, speed[..., None], out=np.zeros_like(v), where=speed[..., None] > 0)
+    steps = int(np.ceil(float(speed.max(initial=0.0)) / dec - 1e-12))
+    tally = safety.start_tally(p, scenario)
+    kin = audit.start_audit(p, scenario)
+    for _ in range(steps):  # over steps, not UAVs
+        speed = np.maximum(speed - dec, 0.0)
+        v_new = unit * speed[..., None]
+        p_new = p + v_new * dt
+        tally = safety.tally_step(tally, p, p_new, scenario)
+        kin = audit.audit_step(kin, p, p_new, v, v_new, scenario)
+        p, v = p_new, v_new
+    return BrakeResult(scenario, steps, p, v, tally.collisions, tally.violations,
+                       tally.min_pair, kin.max_speed, kin.max_accel, kin.min_altitude,
+                       kin.ground_contacts)
 
 
 @dataclass(frozen=True)
@@ -246,7 +270,7 @@ class FaultResult:
     Attributes
     ----------
     before : RunResult — the flight of all ``n`` UAVs up to the loss
-    stop : RunResult or None — the survivors braking to rest (None: they were at rest)
+    stop : BrakeResult or None — the survivors braking to rest (None: they were at rest)
     legs : tuple of three RunResult — the survivors' re-planned flight from rest, around the
         barrier (:func:`_detour`): off the plane, across, onto the new slots; each leg
         starts where and when the previous one settled
@@ -400,14 +424,9 @@ def fly_with_loss(scenario: Scenario, layout, rngs: list[np.random.Generator], l
         vel = np.zeros_like(pos)
 
     stop = None
-    if np.any(vel != 0):  # brake in line to rest (module docstring, step 1), simulated
-        dec = scenario.a_max * scenario.dt
-        steps = int(np.ceil(float(np.linalg.norm(vel, axis=-1).max()) / dec - 1e-12)) + 1
-        stop = run(scenario, m, rngs, law=BrakeLaw(), starts=pos, velocities=vel, slots=pos,
-                   horizon_s=steps * scenario.dt, stop_when_settled=False, record=record)
+    if np.any(vel != 0):  # brake in line to rest (module docstring, step 1)
+        stop = brake_to_rest(scenario, pos, vel)
         pos = stop.final_pos
-        if np.any(np.abs(stop.final_vel) > 0):
-            raise RuntimeError("braking did not end at rest")  # guarded by the step count
     goals = np.empty_like(pos)
     how, moved, replan_s = [], np.zeros(trials, np.int64), np.zeros(trials)
     for b in range(trials):  # one re-plan per trial (a planning step, not the executor's)
@@ -423,7 +442,8 @@ def fly_with_loss(scenario: Scenario, layout, rngs: list[np.random.Generator], l
         starts = pos
         reference = straight_line_reference(scenario, starts, waypoints)
         leg = run(scenario, m, rngs, law=TrackingLaw(), starts=starts, slots=waypoints,
-                  reference=reference, horizon_s=LEG_HORIZON_S, record=record)
+                  reference=reference, horizon_s=LEG_HORIZON_S, record=record,
+                  slot_separation=scenario.safe_distance)
         legs.append(leg)
         pos = leg.final_pos
     return FaultResult(before, stop, tuple(legs), lost, survivors, how, moved, replan_s,

@@ -126,3 +126,40 @@ def test_four_of_twenty_lost_reform_a_sixteen_disk_barrier(when):
     arrival = res.at_arrival(5.0)
     assert (arrival["coverage_pct"] <= arrival["coverage_bound_pct"] + 1e-9).all()
     assert (arrival["capture"] <= arrival["capture_bound"] + 1e-12).all()
+
+
+@pytest.mark.parametrize("when, lost", [(5.0, 4), (12.0, 8)])
+def test_loss_in_transit_brakes_then_reforms(when, lost):
+    """Lost while the swarm still flies: the survivors brake to rest within a_max (simulated
+    and audited), then re-form; the braking takes ceil(v / (a_max dt)) steps."""
+    from planner.faults import fly_with_loss
+    from planner.model.rng import trial_rngs
+
+    sc = Scenario()
+    res = fly_with_loss(sc, hex_layout(sc, 20), trial_rngs(1, 20, 12),
+                        LossModel(when, count=lost), loss_rng=np.random.default_rng(5))
+    assert res.stop is not None
+    speeds = np.linalg.norm(np.take_along_axis(res.before.final_vel, res.survivors[..., None],
+                                               axis=1), axis=-1)
+    assert res.stop.steps == int(np.ceil(speeds.max() / (sc.a_max * sc.dt) - 1e-12))
+    assert np.abs(res.stop.final_vel).max() == 0.0
+    _check_reformed(res, sc, 20 - lost)
+    assert np.isfinite(res.settled_s()).all()
+
+
+def test_brake_to_rest_is_in_line_at_a_max():
+    from planner.faults import brake_to_rest
+
+    sc = Scenario()
+    pos = np.array([[[0.0, 0.0, 30.0], [50.0, 0.0, 30.0]]])
+    vel = np.array([[[15.0, 0.0, 0.0], [0.0, -3.0, 4.0]]])
+    res = brake_to_rest(sc, pos, vel)
+    # in line: each UAV stops on its own velocity's line, after the discrete braking distance
+    # dt * sum_k max(|v| - k a dt, 0)
+    for i, v in enumerate(vel[0]):
+        s = np.linalg.norm(v)
+        k = np.arange(1, int(np.ceil(s / (sc.a_max * sc.dt))) + 1)
+        dist = sc.dt * np.maximum(s - k * sc.a_max * sc.dt, 0).sum()
+        assert np.allclose(res.final_pos[0, i], pos[0, i] + dist * v / s, atol=1e-12)
+    assert res.max_accel_mps2.max() <= sc.a_max * (1 + 1e-12)
+    assert res.collisions.sum() == 0

@@ -132,7 +132,7 @@ def horizon_steps(scenario: Scenario, horizon_s) -> int:
 
 
 def _checked_inputs(scenario, n, rngs, *, slots, grid, record, stop_when_settled,
-                    safety_filter):
+                    safety_filter, slot_separation=None):
     """Every argument of :func:`run` checked before any work (``ValueError`` naming it)."""
     if not isinstance(scenario, Scenario):
         raise ValueError(f"scenario must be a Scenario, got {type(scenario).__name__}")
@@ -159,7 +159,8 @@ def _checked_inputs(scenario, n, rngs, *, slots, grid, record, stop_when_settled
             raise ValueError(f"slots: a slot lies below ground_clearance "
                              f"({scenario.ground_clearance} m; lowest z "
                              f"{float(per_trial[..., 2].min()):.6g} m)")
-        sep = 2 * scenario.safety_radius
+        sep = 2 * scenario.safety_radius if slot_separation is None else checks.positive(
+            "slot_separation", slot_separation)
         for b, trial in enumerate(per_trial):
             if b and np.array_equal(trial, per_trial[b - 1]):
                 continue
@@ -212,7 +213,8 @@ def run(scenario: Scenario, n: int, rngs: list[np.random.Generator], *,
         horizon_s: float | None = None, record: bool = False,
         stop_when_settled: bool = True, reference=None,
         safety_filter: bool | None = None, pairs: str = "auto",
-        kernel: str = "auto") -> RunResult:
+        kernel: str = "auto", velocities: np.ndarray | None = None,
+        slot_separation: float | None = None) -> RunResult:
     """Simulate ``len(rngs)`` independent trials of ``n`` UAVs.
 
     Parameters
@@ -240,6 +242,12 @@ def run(scenario: Scenario, n: int, rngs: list[np.random.Generator], *,
         (:mod:`planner.executor.neighbors`; the same results, no ``(n, n)`` array); ``auto``
         is sparse from ``n >=`` :data:`SPARSE_AUTO_N` for a law with a finite
         :attr:`~planner.executor.laws.BoundLaw.pair_range`
+    velocities : (batch, n, 3) float, m/s, optional — start velocities (default: at rest),
+        each within ``v_max``; e.g. to continue a flight (:mod:`planner.faults` brakes the
+        survivors of a loss from their velocities). Runs on the numpy stages.
+    slot_separation : float, m, optional — least distance between two ``slots`` of a trial
+        (default ``2 R_s``, the barrier's disks); waypoints that are not barrier slots need
+        only ``d_safe`` (:mod:`planner.faults` flies its detour legs so)
     kernel : ``"numpy"``, ``"numba"`` or ``"auto"`` — step the batch through the numpy stages
         (the reference), or fly each trial through one call of the compiled kernel of
         :mod:`planner.executor.compiled` (the hybrid law in the two-phase mode on dense pairs
@@ -247,12 +255,16 @@ def run(scenario: Scenario, n: int, rngs: list[np.random.Generator], *,
     """
     n, rngs, slots = _checked_inputs(scenario, n, rngs, slots=slots, grid=grid,
                                      record=record, stop_when_settled=stop_when_settled,
-                                     safety_filter=safety_filter)
+                                     safety_filter=safety_filter,
+                                     slot_separation=slot_separation)
     batch = len(rngs)
     bound = bind_law(HybridLaw() if law is None else law, scenario)
     sparse = _sparse_mode(pairs, n, bound)
-    fly_compiled = _compiled_mode(kernel, bound, slots=slots, reference=reference,
-                                  sparse=sparse)
+    if velocities is not None and kernel == "numba":
+        raise ValueError("kernel='numba' flies from rest only; with velocities use "
+                         "kernel='numpy' or 'auto'")
+    fly_compiled = velocities is None and _compiled_mode(kernel, bound, slots=slots,
+                                                         reference=reference, sparse=sparse)
     rules = DeployRules.of(scenario, grid)
     steps_total = horizon_steps(scenario, horizon_s)
     from planner.resources import check_run
@@ -275,6 +287,17 @@ def run(scenario: Scenario, n: int, rngs: list[np.random.Generator], *,
                              f"{float(pos[..., 2].min()):.6g} m)")
     tiebreak = np.stack([g.standard_normal((n, 3)) for g in rngs])
     state = deployment.initial_state(pos, rules, slots=slots)
+    if velocities is not None:
+        vel = checks.finite_array("velocities", velocities, (n, 3))
+        if vel.size != batch * n * 3:
+            raise ValueError(f"velocities must have shape ({batch}, {n}, 3) (one per UAV of "
+                             f"each of the {batch} trials), got {vel.shape}")
+        vel = vel.reshape(batch, n, 3).astype(float)
+        fastest = float(np.linalg.norm(vel, axis=-1).max())
+        if fastest > scenario.v_max * (1 + 1e-12):
+            raise ValueError(f"velocities: a start speed of {fastest:.6g} m/s is over v_max "
+                             f"= {scenario.v_max:g} m/s")
+        state = state.replace(vel=vel)
     law_state = bound.init_state(state.pos, state.target)
     if sparse:
         hood0 = Neighbourhood(state.pos)
