@@ -75,6 +75,14 @@ METRIC_UNITS = {
     "safety_filter": "0/1",
     "wall_s": "s",
     "cpu_s": "s",
+    # after a loss (planner.faults.FaultResult.metrics)
+    "survivors": "UAVs",
+    "coverage_bound_pct": "%",
+    "capture_at_arrival": "-",
+    "capture_bound": "-",
+    "reformed_s": "s",
+    "moved": "UAVs",
+    "replan_s": "s",
 }
 
 

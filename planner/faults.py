@@ -357,6 +357,33 @@ class FaultResult:
         out["coverage_pct"] = 100 * out["deployed"] * np.pi * r ** 2 / voronoi_reference(m, r)
         return out
 
+    def metrics(self, sigma: float) -> dict:
+        """Per-trial arrays of what a loss is judged by (:meth:`at_arrival` at ``sigma``,
+        when the re-formed barrier was complete, who moved, the re-plan's wall time, and the
+        safety and kinematic accounts over the whole flight: before the loss, braking and
+        the three legs)."""
+        arr = self.at_arrival(sigma)
+        runs = [self.before] + ([self.stop] if self.stop is not None else []) + list(self.legs)
+        m = self.survivors.shape[1]
+        trials = len(self.survivors)
+        return {
+            "survivors": np.full(trials, float(m)),
+            "deployed_at_arrival": arr["deployed"],
+            "coverage_at_arrival_pct": arr["coverage_pct"],
+            "coverage_bound_pct": np.full(trials, arr["coverage_bound_pct"]),
+            "capture_at_arrival": arr["capture"],
+            "capture_bound": np.full(trials, arr["capture_bound"]),
+            "reformed_s": self.settled_s(),
+            "moved": self.moved.astype(float),
+            "replan_s": self.replan_s,
+            "collisions": sum(r.collisions for r in runs).astype(float),
+            "violations": sum(r.violations for r in runs).astype(float),
+            "min_pair_distance_m": np.min([r.min_pair_distance for r in runs], axis=0),
+            "max_speed_mps": np.max([r.max_speed_mps for r in runs], axis=0),
+            "max_accel_mps2": np.max([r.max_accel_mps2 for r in runs], axis=0),
+            "min_altitude_m": np.min([r.min_altitude_m for r in runs], axis=0),
+        }
+
     def settled_s(self) -> np.ndarray:
         """[s] per trial, when the last survivor hovered on its new slot (NaN if one never
         did within the last leg's horizon)."""

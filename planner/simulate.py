@@ -133,6 +133,13 @@ def _parser() -> Parser:
     p.add_argument("--html", metavar="FILE.html", default=None,
                    help="write a self-contained interactive 3D page (plotly, no network) of "
                         "trial 0: animated flight, coverage disks, threat track, hover text")
+    p.add_argument("--lose", metavar="K@T", default=None,
+                   help="lose UAVs during a planned flight and re-plan for the survivors "
+                        "(planner.faults): K@T loses K random UAVs at T s, #i,j@T the UAVs "
+                        "i and j, P%%@T each UAV with probability P %%; prints the survivors' "
+                        "barrier at the threat's arrival against their bounds")
+    p.add_argument("--sigma", type=positive_float, default=5.0,
+                   help="with --lose: sigma [m] of the threat's crossing point, for capture")
     add_force_option(p)
     return p
 
@@ -200,6 +207,8 @@ def _main(args) -> int:
         raise UsageError(f"--algorithm {algorithm}: a plan is flown by the tracking law (a "
                          "planned algorithm, the default) or by the hybrid law")
     _check_resources(args, scenario, n)
+    if args.lose is not None:
+        return _simulate_loss(args, scenario, n, seed, algorithm)
     t0 = time.perf_counter()
     result, metrics = simulate(scenario, algorithm, n, args.trials, seed,
                                horizon_s=args.horizon,
@@ -226,6 +235,57 @@ def _main(args) -> int:
         write_html(result, args.html, title=f"{doc['algorithm']}, N = {n}, seed {seed}, "
                    "trial 0")
         print(f"view: {args.html}", file=sys.stderr)
+    return 0
+
+
+def _simulate_loss(args, scenario, n: int, seed: int, algorithm) -> int:
+    """``--lose``: the planned flight with the loss and the survivors' re-plan."""
+    import numpy as np
+
+    from analysis.metrics import trial_stats
+    from planner.faults import fly_with_loss, parse_loss
+    from planner.model import checks
+    from planner.model.rng import trial_rngs
+
+    loss = parse_loss(args.lose)
+    for option in ("plot", "save_trajectory", "html", "horizon"):
+        if getattr(args, option) is not None:
+            raise UsageError(f"--lose does not combine with --{option.replace('_', '-')} "
+                             "(the flight after a loss has several legs)")
+    if algorithm not in (None, "planned-hex", "planned-compact"):
+        raise UsageError(f"--lose re-plans a planned flight: give --algorithm planned-hex or "
+                         f"planned-compact, or --plan, not {algorithm}")
+    try:
+        loss.check_against(n)
+    except ValueError as exc:
+        raise UsageError(f"--lose: {exc}") from None
+    checks.sigma("--sigma", args.sigma, scenario.safety_radius)
+    if args.plan is not None:
+        from planner.plan import Plan
+
+        layout = Plan.load(args.plan).layout
+    else:
+        from planner.layouts.build import build_layout
+
+        layout = build_layout(scenario, (algorithm or "planned-hex").removeprefix("planned-"),
+                              n, seed=seed)
+    label = f"planned {layout.method.value}, lose {args.lose}"
+    t0 = time.perf_counter()
+    if loss.rate is None:
+        res = fly_with_loss(scenario, layout, trial_rngs(seed, n, args.trials), loss,
+                            loss_rng=np.random.default_rng([seed, n, 1729]))
+        per = res.metrics(args.sigma)
+    else:  # a rate loses a different number per trial: one trial at a time
+        loss_rng = np.random.default_rng([seed, n, 1729])
+        rows = [fly_with_loss(scenario, layout, [g], loss, loss_rng=loss_rng).metrics(
+            args.sigma) for g in trial_rngs(seed, n, args.trials)]
+        per = {k: np.concatenate([r[k] for r in rows]) for k in rows[0]}
+    wall = time.perf_counter() - t0
+    doc = {"algorithm": label, "n": n, "trials": args.trials, "seed": seed, "plan": args.plan,
+           "loss": args.lose, "sigma": args.sigma, "scenario": scenario.to_dict(),
+           "metrics": {k: trial_stats(v) for k, v in per.items()},
+           "wall_s_per_trial": wall / args.trials}
+    emit(args.json, doc, lambda: format_table(doc))
     return 0
 
 

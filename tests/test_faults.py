@@ -163,3 +163,34 @@ def test_brake_to_rest_is_in_line_at_a_max():
         assert np.allclose(res.final_pos[0, i], pos[0, i] + dist * v / s, atol=1e-12)
     assert res.max_accel_mps2.max() <= sc.a_max * (1 + 1e-12)
     assert res.collisions.sum() == 0
+
+
+def test_simulate_lose_cli(capsys):
+    """`planner.simulate --lose`: the survivors' barrier at arrival, as JSON; every survivor
+    deployed for a loss at 22 s, coverage at its bound, no collision."""
+    import json
+
+    from planner.simulate import main
+
+    assert main(["--lose", "4@22", "--algorithm", "planned-hex", "--n", "20", "--trials", "4",
+                 "--json", "-"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    m = doc["metrics"]
+    assert m["survivors"]["mean"] == 16 and m["deployed_at_arrival"]["mean"] == 16
+    assert m["coverage_at_arrival_pct"]["mean"] == pytest.approx(m["coverage_bound_pct"]["mean"])
+    assert m["collisions"]["mean"] == 0 and m["violations"]["mean"] == 0
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["--lose", "4@22", "--algorithm", "hybrid"], "--lose re-plans a planned flight"),
+    (["--lose", "20@3", "--algorithm", "planned-hex", "--n", "20"], "--lose"),
+    (["--lose", "2@3", "--algorithm", "planned-hex", "--plot", "x.png"], "--plot"),
+    (["--lose", "nonsense"], "--lose"),
+])
+def test_simulate_lose_bad_input(argv, needle, capsys, tmp_path, monkeypatch):
+    from planner.simulate import main
+
+    monkeypatch.chdir(tmp_path)
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and needle in err[0]
