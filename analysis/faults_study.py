@@ -93,43 +93,46 @@ def study(scenario, n: int, lost, times, *, trials: int, seed: int = 0, sigma: f
 
 
 def plot(df, path, *, t_arrive: float):
-    """Coverage and capture at ``t_arrive`` against the number lost, one line per loss time,
-    with the survivors' bounds."""
+    """Two heat maps over (loss time, UAVs lost): coverage and capture at ``t_arrive``, each
+    with its value written in the cell and coloured by its share of the survivors' bound."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import numpy as np
 
     from analysis.figures.runs import save
 
-    fig, (a, b) = plt.subplots(1, 2, figsize=(11.5, 4.4))
     times = sorted(df["loss_time_s"].unique())
-    colours = plt.cm.viridis([i / max(len(times) - 1, 1) for i in range(len(times))])
-    for t, c in zip(times, colours):
-        g = df[df["loss_time_s"] == t].sort_values("lost")
-        lab = f"lost at {t:g} s" + (" (after arrival)" if t > t_arrive else "")
-        a.plot(g["lost"], g["coverage_at_arrival_pct"], "-o", color=c, label=lab)
-        b.plot(g["lost"], g["capture_at_arrival"], "-o", color=c, label=lab)
-    g = df.drop_duplicates("lost").sort_values("lost")
-    a.plot(g["lost"], g["coverage_bound_pct"], "k--", lw=1, label="bound for the survivors")
-    b.plot(g["lost"], g["capture_bound"], "k--", lw=1, label="bound for the survivors")
-    n = int(df["n"].iloc[0])
-    a.set_title(f"(a) coverage at the threat's arrival (t = {t_arrive:.1f} s), N = {n}",
-                fontsize=9)
-    a.set_ylabel("coverage [% of the survivors' Voronoi reference]")
-    a.set_ylim(0, 100)
+    lost = sorted(df["lost"].unique())
+    fig, axes = plt.subplots(1, 2, figsize=(12, 0.55 * len(lost) + 2.6), sharey=True)
+    panels = (("coverage_at_arrival_pct", "coverage_bound_pct",
+               "(a) coverage at arrival [% of the Voronoi reference]", "{:.1f}"),
+              ("capture_at_arrival", "capture_bound", "(b) capture probability at arrival",
+               "{:.2f}"))
+    for ax, (col, bound, title, fmt) in zip(axes, panels):
+        value = np.full((len(lost), len(times)), np.nan)
+        share = np.full_like(value, np.nan)
+        for _, r in df.iterrows():
+            i, j = lost.index(r["lost"]), times.index(r["loss_time_s"])
+            value[i, j] = r[col]
+            share[i, j] = r[col] / r[bound] if r[bound] else np.nan
+        im = ax.imshow(share, cmap="RdYlGn", vmin=0.4, vmax=1.0, aspect="auto",
+                       origin="lower")
+        for i in range(len(lost)):
+            for j in range(len(times)):
+                text = "after\narrival" if np.isnan(value[i, j]) else fmt.format(value[i, j])
+                ax.text(j, i, text, ha="center", va="center", fontsize=8)
+        ax.set_xticks(range(len(times)), [f"{t:g}" for t in times])
+        ax.set_yticks(range(len(lost)), [str(k) for k in lost])
+        ax.set_xlabel(f"loss time [s] (threat arrives at {t_arrive:.1f} s)")
+        ax.set_title(title, fontsize=9)
+    axes[0].set_ylabel(f"UAVs lost of N = {int(df['n'].iloc[0])}")
     sigma = float(df["sigma_m"].iloc[0])
-    b.set_title(f"(b) capture at arrival, $\\sigma$ = {sigma:g} m", fontsize=9)
-    b.set_ylabel("P(crossing point in a deployed disk)")
-    b.set_ylim(0, 1.02)
-    for ax in (a, b):
-        ax.set_xlabel("UAVs lost")
-        ax.set_xticks(sorted(df["lost"].unique()))
-        ax.grid(alpha=0.3)
-    handles, labels = a.get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 4), fontsize=8,
-               frameon=False)
-    fig.subplots_adjust(bottom=0.27, wspace=0.25)
+    fig.colorbar(im, ax=axes, shrink=0.9, label="cell colour: value / bound for the survivors")
+    fig.suptitle(f"The barrier at the threat's arrival after a loss and re-plan "
+                 f"(planned hex, capture at $\\sigma$ = {sigma:g} m, "
+                 f"{int(df['trials'].iloc[0])} trials per cell)", fontsize=10)
     return save(fig, path)
 
 
