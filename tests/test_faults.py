@@ -194,3 +194,36 @@ def test_simulate_lose_bad_input(argv, needle, capsys, tmp_path, monkeypatch):
     assert main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and needle in err[0]
+
+
+@pytest.mark.parametrize("argv, option", [
+    (["--lost", "20", "--n", "20"], "--lost"),
+    (["--lost", "0"], "--lost"),
+    (["--times", "-1"], "--times"),
+    (["--times", "nan"], "--times"),
+    (["--trials", "0"], "--trials"),
+    (["--sigma", "0"], "--sigma"),
+])
+def test_faults_study_bad_input(argv, option, capsys, tmp_path):
+    from analysis.faults_study import main
+
+    assert main(argv + ["--out", str(tmp_path / "o"), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and option in err[0]
+
+
+def test_faults_study_rows_against_the_api(tmp_path):
+    """The study's table is the API's numbers: one cell recomputed with fly_with_loss."""
+    from analysis.faults_study import study
+    from planner.faults import fly_with_loss
+    from planner.model.rng import trial_rngs
+
+    sc = Scenario()
+    df = study(sc, 12, [3], [25.0], trials=3, seed=4)
+    res = fly_with_loss(sc, hex_layout(sc, 12), trial_rngs(4, 12, 3), LossModel(25.0, count=3),
+                        loss_rng=np.random.default_rng([4, 3, 25000]))
+    arr = res.at_arrival(5.0)
+    row = df.iloc[0]
+    assert row["coverage_at_arrival_pct"] == pytest.approx(np.mean(arr["coverage_pct"]))
+    assert row["capture_at_arrival"] == pytest.approx(np.mean(arr["capture"]))
+    assert row["moved"] == pytest.approx(res.moved.mean())
