@@ -33,14 +33,19 @@ from planner.cli import (Parser, add_scenario_option, emit, output_path,
 __all__ = ["main", "bench", "CASES", "scaled_engagement", "growth_exponent", "loop_ratio",
            "format_report"]
 
-#: ``(batch, n)`` of every case, in the order they run.
+#: ``(batch, n)`` of every case, in the order they run, on the engine's default path.
 CASES = ((1, 15), (50, 15), (1, 25), (50, 25), (1, 100), (1, 1000), (1, 10000))
+#: Cases run again on the sparse pair path (``pairs="sparse"``), where the default path is
+#: another one (N = 100 flies the compiled dense kernel): the per-neighbour cost is compared
+#: across N on one implementation, the sparse one, which is what scales.
+SPARSE_CASES = ((1, 100),)
 #: UAVs of the paper's engagement: the scaled engagement is the paper's box up to here.
 REFERENCE_N = 25
 #: Most UAV-pair-steps a case simulates; beyond, it runs fewer steps and extrapolates.
 MAX_PAIR_WORK = 2e8
-#: Fewest steps a case simulates.
-MIN_STEPS = 10
+#: Fewest steps a case simulates (the first steps, with UAVs accelerating from rest, are the
+#: dearest on the sparse path: long braking-guard balls; 60 steps average over them).
+MIN_STEPS = 60
 #: Trials and most steps of the plain-Python loop timing (N = 15, paper's engagement).
 LOOP_TRIALS, LOOP_STEPS, LOOP_N = 3, 504, 15
 #: Trials (of the case's first batch) whose starts give the mean neighbour count.
@@ -71,6 +76,18 @@ def growth_exponent(rows: list[dict]) -> float | None:
     return float(np.polyfit(x, y, 1)[0])
 
 
+def per_neighbour_spread(rows: list[dict], min_n: int = 100) -> dict | None:
+    """Largest over smallest cost per UAV-step per neighbour among the batch-1 rows on the
+    sparse pair path with ``n >= min_n`` (None with fewer than two): how far the sparse
+    implementation is from cost proportional to the neighbours."""
+    pts = {r["n"]: r["s_per_uav_step_per_neighbour"] for r in rows
+           if r.get("pairs") == "sparse" and r["batch"] == 1 and r["n"] >= min_n
+           and r.get("s_per_uav_step_per_neighbour")}
+    if len(pts) < 2:
+        return None
+    return {"n": sorted(pts), "ratio": max(pts.values()) / min(pts.values())}
+
+
 def mean_neighbours(points, radius: float) -> float:
     """Mean number of other points within ``radius`` of a point of ``points`` ``(n, 3)``."""
     from scipy.spatial import cKDTree
@@ -90,6 +107,10 @@ def _case_steps(batch: int, n: int, full: int, max_pair_work: float) -> int:
 
 
 def _time_case(sc, batch, n, steps, repeat, options, filters=(True, False)) -> dict:
+    """Best wall time of ``repeat`` runs per filter setting; the start positions are drawn
+    before the clock starts (the same positions ``run`` would draw itself)."""
+    import numpy as np
+
     from planner.executor.engine import run
     from planner.model.rng import trial_rngs
 
@@ -97,8 +118,9 @@ def _time_case(sc, batch, n, steps, repeat, options, filters=(True, False)) -> d
     for r in range(repeat):
         for filtered in filters:
             rngs = trial_rngs(r, n, batch)
+            starts = np.stack([sc.sample_starts(n, g) for g in rngs])
             t0 = time.perf_counter()
-            run(sc, n, rngs, horizon_s=steps * sc.dt, stop_when_settled=False,
+            run(sc, n, rngs, starts=starts, horizon_s=steps * sc.dt, stop_when_settled=False,
                 safety_filter=filtered, **options)
             best[filtered] = min(best[filtered], time.perf_counter() - t0)
     return best
@@ -106,9 +128,11 @@ def _time_case(sc, batch, n, steps, repeat, options, filters=(True, False)) -> d
 
 def bench(cases=CASES, *, repeat: int = 3, max_pair_work: float = MAX_PAIR_WORK,
           scenario=None, progress: bool = False, max_n: int | None = None,
-          loop: bool = True) -> dict:
-    """Time every case of ``cases`` with ``n <= max_n`` and, with ``loop``, the plain-Python
-    loop; returns the report (rows, growth exponent, loop timing and ratio)."""
+          loop: bool = True, sparse_cases=SPARSE_CASES) -> dict:
+    """Time every case of ``cases`` (and of ``sparse_cases`` on the sparse pair path, where
+    that is not the default) with ``n <= max_n`` and, with ``loop``, the plain-Python loop;
+    returns the report (rows, growth exponent, per-neighbour spread on the sparse path, loop
+    timing and ratio)."""
     from tqdm.auto import tqdm
 
     from planner.model.rng import trial_rngs
@@ -118,26 +142,33 @@ def bench(cases=CASES, *, repeat: int = 3, max_pair_work: float = MAX_PAIR_WORK,
     base = scenario or Scenario()
     from planner.executor.engine import uses_compiled, uses_sparse
 
-    options = ENGINE_OPTIONS
-    todo = [c for c in cases if max_n is None or c[1] <= max_n]
-    kernels = {n: "numba" if uses_compiled(None, scaled_engagement(base, n), n, **options)
-               else "numpy" for _, n in todo}
-    if "numba" in kernels.values() or loop:
+    todo = [(c, ENGINE_OPTIONS) for c in cases if max_n is None or c[1] <= max_n]
+    todo += [(c, dict(ENGINE_OPTIONS, pairs="sparse")) for c in sparse_cases
+             if (max_n is None or c[1] <= max_n)
+             and not uses_sparse(None, scaled_engagement(base, c[1]), c[1])]
+
+    def path(n, opts):
+        sc = scaled_engagement(base, n)
+        kernel = "numba" if uses_compiled(None, sc, n, **opts) else "numpy"
+        return kernel, "sparse" if uses_sparse(None, sc, n, pairs=opts["pairs"]) else "dense"
+
+    if any(path(c[1], o)[0] == "numba" for c, o in todo) or loop:
         _warm_up(base)
     rows = []
     bar = tqdm(total=len(todo) + bool(loop), desc="bench", unit="case", disable=not progress)
-    for batch, n in todo:
+    for (batch, n), options in todo:
         bar.set_postfix_str(f"batch {batch}, n {n}")
         sc = scaled_engagement(base, n)
         full = sc.arrive_steps
         steps = _case_steps(batch, n, full, max_pair_work)
+        kernel, pairs = path(n, options)
         row = {"batch": batch, "n": n, "engagement": "paper" if sc is base else "scaled",
-               "kernel": kernels[n],
+               "kernel": kernel, "pairs": pairs, "default_path": options is ENGINE_OPTIONS,
                "start_low": list(sc.start_low), "start_high": list(sc.start_high),
                "full_steps": full, "steps": steps, "extrapolated": steps < full}
         try:  # memory guard: the run's own estimate against this machine's free memory now
             check_run(batch, n, steps, force=True, trials_option="batch", n_option="n",
-                      sparse=uses_sparse(None, sc, n, pairs=options["pairs"]))
+                      sparse=pairs == "sparse")
         except ValueError as exc:
             row["skipped"] = " ".join(str(exc).split())
             rows.append(row)
@@ -156,19 +187,22 @@ def bench(cases=CASES, *, repeat: int = 3, max_pair_work: float = MAX_PAIR_WORK,
                    filter_cost=best[True] / best[False])
         rows.append(row)
         bar.update()
-    single = {r["n"]: r["s_per_trial_full"] for r in rows
+    default = [r for r in rows if r["default_path"]]
+    single = {r["n"]: r["s_per_trial_full"] for r in default
               if r["batch"] == 1 and "s_per_trial_full" in r}
     for r in rows:
         ref = single.get(r["n"])
-        r["gain_vs_batch1"] = (ref / r["s_per_trial_full"]
-                               if ref and r["batch"] > 1 and "s_per_trial_full" in r else None)
-    report = {"engine_options": options, "rows": rows, "growth_exponent": growth_exponent(rows),
-              "loop": None}
+        r["gain_vs_batch1"] = (ref / r["s_per_trial_full"] if ref and r["batch"] > 1
+                               and r["default_path"] and "s_per_trial_full" in r else None)
+    report = {"engine_options": ENGINE_OPTIONS, "rows": rows,
+              "growth_exponent": growth_exponent(default),
+              "per_neighbour_spread": per_neighbour_spread(rows), "loop": None}
     if loop:
         bar.set_postfix_str(f"plain-Python loop, n {LOOP_N}")
         loop_time = _time_loop(base, repeat)
         bar.set_postfix_str(f"numpy path, batch 50, n {LOOP_N}")
-        report["loop"] = loop_ratio(rows, loop_time, _time_numpy_path(base, repeat, options))
+        report["loop"] = loop_ratio(default, loop_time,
+                                    _time_numpy_path(base, repeat, ENGINE_OPTIONS))
         bar.update()
     bar.close()
     return report
@@ -232,7 +266,7 @@ def format_report(report: dict) -> str:
     """The report as a text table with the exponent and the loop ratio under it."""
     rows = report["rows"]
     full = rows[0]["full_steps"] if rows else 504
-    head = (f"{'batch':>5s} {'n':>6s} {'engagement':>10s} {'kernel':>6s} {'steps':>6s} "
+    head = (f"{'batch':>5s} {'n':>6s} {'engagement':>10s} {'path':>13s} {'steps':>6s} "
             f"{f's/trial ({full} st)':>17s} {'us/UAV-step':>12s} {'nbrs':>6s} "
             f"{'us/UAV-st/nbr':>14s} {'gain vs b1':>10s} {'filter':>7s}")
     lines = [head, "-" * len(head)]
@@ -246,7 +280,7 @@ def format_report(report: dict) -> str:
         per_nbr = (f"{r['s_per_uav_step_per_neighbour'] * 1e6:14.3f}"
                    if r["s_per_uav_step_per_neighbour"] else f"{'-':>14s}")
         lines.append(f"{r['batch']:5d} {r['n']:6d} {r['engagement']:>10s} "
-                     f"{r.get('kernel', '-'):>6s} {r['steps']:6d} "
+                     f"{r.get('kernel', '-') + ' ' + r.get('pairs', ''):>13s} {r['steps']:6d} "
                      f"{_fmt_time(r['s_per_trial_full']) + mark:>17s} "
                      f"{r['s_per_uav_step'] * 1e6:12.2f} {r['neighbours']:6.1f} {per_nbr} "
                      f"{gain:>10s} {r['filter_cost']:6.2f}x")
@@ -256,6 +290,11 @@ def format_report(report: dict) -> str:
         ns = [r["n"] for r in rows if r["batch"] == 1 and "s_per_trial_full" in r]
         notes.append(f"growth exponent (s/trial ~ n^k, batch 1, n = "
                      f"{', '.join(map(str, ns))}): k = {report['growth_exponent']:.2f}")
+    spread = report.get("per_neighbour_spread")
+    if spread:
+        notes.append(f"cost per UAV-step per neighbour on the sparse path, n = "
+                     f"{', '.join(map(str, spread['n']))}: largest / smallest = "
+                     f"{spread['ratio']:.2f}")
     lp = report.get("loop")
     if lp:
         ext = (f", extrapolated from {lp['steps']} steps" if lp["steps"] < lp["full_steps"]
