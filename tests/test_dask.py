@@ -60,6 +60,12 @@ def test_the_cluster_is_two_single_threaded_worker_processes(cluster):
     assert all(w["nthreads"] == 1 for w in info.values())
     pids = set(cluster.client.run(os.getpid).values())
     assert len(pids) == 2 and os.getpid() not in pids  # separate processes, not threads
+    # a pool worker's speed: no stack sampling, glibc's dynamic mmap threshold left on
+    import dask
+
+    settings = cluster.client.run(lambda: (dask.config.get("distributed.worker.profile.enabled"),
+                                           os.environ.get("MALLOC_TRIM_THRESHOLD_")))
+    assert set(settings.values()) == {(False, None)}
 
 
 def test_dask_rows_equal_the_single_process_rows(cluster, reference, tmp_path):
@@ -114,6 +120,13 @@ def test_a_tcp_address_connects_to_the_running_cluster(cluster, tmp_path):
         assert remote.workers == 2
         assert remote.describe() == f"Dask cluster {address}, 2 worker process(es)"
     assert cluster.client.submit(math.factorial, 4).result() == 24  # still up: not closed
+
+
+def test_workers_of_another_project_version_are_refused(cluster, monkeypatch):
+    address = cluster.client.scheduler.address
+    monkeypatch.setattr(store, "FORMAT_VERSION", store.FORMAT_VERSION + 1)  # this side only
+    with pytest.raises(scheduling.SchedulerError, match="another version of this project"):
+        Scheduler(address).start()
 
 
 def test_map_chunks_keeps_task_order_and_reports_each_result(cluster):

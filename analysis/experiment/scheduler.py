@@ -29,6 +29,8 @@ import signal
 import threading
 from contextlib import contextmanager
 
+_log = logging.getLogger(__name__)
+
 __all__ = ["CONNECT_TIMEOUT_S", "SchedulerError", "Scheduler", "parse_scheduler",
            "add_scheduler_options", "scheduler_from", "dask_setup"]
 
@@ -38,9 +40,15 @@ CONNECT_TIMEOUT_S = 10.0
 _ADDRESS = re.compile(r"^tcp://(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9._-]+):(?P<port>[0-9]+)$")
 
 
-#: Dask settings of the local cluster's workers (sent to them by their nannies).
+#: Dask settings of the local cluster's workers (sent to them by their nannies). Without
+#: the statistical profiler (it samples the running chunk every 10 ms, a GIL hand-over each
+#: time) and without distributed's default ``MALLOC_TRIM_THRESHOLD_=65536``: setting it
+#: turns off glibc's dynamic mmap threshold, so every NumPy temporary over 128 KiB becomes an
+#: mmap/munmap pair; a 50-trial chunk took twice as long with it on this machine.
 _LOCAL_CONFIG = {"distributed.worker.profile.enabled": False,
-                 "distributed.admin.system-monitor.gil.enabled": False}
+                 "distributed.admin.system-monitor.gil.enabled": False,
+                 "distributed.nanny.pre-spawn-environ": {
+                     "OMP_NUM_THREADS": 1, "MKL_NUM_THREADS": 1, "OPENBLAS_NUM_THREADS": 1}}
 
 
 class SchedulerError(ValueError):
@@ -113,6 +121,28 @@ def scheduler_from(args: argparse.Namespace) -> Scheduler | None:
     if address is None:
         return None
     return Scheduler(address, workers, option="--scheduler")
+
+
+def _fingerprint() -> dict:
+    """What a worker's numbers depend on: the digest of every algorithm's chunks (executor,
+    laws, layout search, store format) and the numerics libraries' versions."""
+    import platform
+
+    import numpy
+
+    from analysis.experiment import store
+    from baselines.registry import Algorithm
+    from planner.model.scenario import Scenario
+
+    try:
+        import numba
+        numba_version = numba.__version__
+    except ImportError:  # pragma: no cover - the numpy path only
+        numba_version = None
+    sc = Scenario()
+    return {"project": ",".join(store.digest(a, sc, 0) for a in Algorithm),
+            "python": platform.python_version(), "numpy": numpy.__version__,
+            "numba": numba_version}
 
 
 def dask_setup(worker) -> None:
@@ -201,15 +231,14 @@ class Scheduler:
         return self
 
     def _start_local(self, distributed) -> None:
-        from analysis.experiment.runner import default_workers
-
         import dask
+
+        from analysis.experiment.runner import default_workers
 
         n = self._workers or default_workers()
         # The workers are started with SIGINT ignored (inherited) and keep ignoring it when
-        # the nanny restarts one (the preload): Ctrl-C is for this process to handle. No
-        # statistical profiler (it samples the running chunk's stack every 10 ms, a GIL
-        # hand-over each time: costly on a busy machine) and no dashboard to show it on. Only
+        # the nanny restarts one (the preload): Ctrl-C is for this process to handle. The
+        # settings of _LOCAL_CONFIG keep a chunk as fast as in a pool worker. Only
         # critical logs: a chunk's error reaches this process as its exception, and what the
         # workers log while the cluster is closed under them (Ctrl-C) is noise.
         with _sigint_ignored(), dask.config.set(_LOCAL_CONFIG):
@@ -234,12 +263,38 @@ class Scheduler:
                                  f"within {t:g} s ({' '.join(str(exc).split())})") from None
         try:
             client.wait_for_workers(1, timeout=t)
+            self._check_workers(client)
         except (OSError, TimeoutError):
             client.close()
             raise SchedulerError(f"{self.option} {self.address}: the scheduler has no worker "
                                  f"after {t:g} s (start one with `dask worker "
                                  f"{self.address}`)") from None
+        except BaseException:
+            client.close()
+            raise
         self._client = client
+
+    def _check_workers(self, client) -> None:
+        """Refuse workers that run another version of this project (their chunks would be
+        stored under this version's digest); warn about other numerics libraries."""
+        try:
+            theirs = client.run(_fingerprint)
+        except Exception as exc:  # e.g. the project is not importable there
+            raise SchedulerError(f"{self.option} {self.address}: a worker cannot run this "
+                                 f"project ({type(exc).__name__}: {' '.join(str(exc).split())});"
+                                 " install it on every worker") from None
+        mine = _fingerprint()
+        for worker, fp in sorted(theirs.items()):
+            if fp["project"] != mine["project"]:
+                raise SchedulerError(f"{self.option} {self.address}: worker {worker} runs "
+                                     "another version of this project (its results digest "
+                                     f"{fp['project']}, here {mine['project']}); install "
+                                     "the same version on every worker")
+            other = {k: (v, mine[k]) for k, v in fp.items() if v != mine[k]}
+            if other:
+                _log.warning("worker %s has other library versions than this process (%s): "
+                             "its numbers may differ in the last digits", worker,
+                             ", ".join(f"{k} {a} vs {b}" for k, (a, b) in other.items()))
 
     def close(self) -> None:
         """Close the client and the local cluster (Ctrl-C is ignored meanwhile)."""
