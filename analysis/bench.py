@@ -150,7 +150,8 @@ def bench(cases=CASES, *, repeat: int = 3, max_pair_work: float = MAX_PAIR_WORK,
     def path(n, opts):
         sc = scaled_engagement(base, n)
         kernel = "numba" if uses_compiled(None, sc, n, **opts) else "numpy"
-        return kernel, "sparse" if uses_sparse(None, sc, n, pairs=opts["pairs"]) else "dense"
+        return kernel, ("sparse" if uses_sparse(None, sc, n, pairs=opts["pairs"],
+                                                kernel=opts["kernel"]) else "dense")
 
     if any(path(c[1], o)[0] == "numba" for c, o in todo) or loop:
         _warm_up(base)
@@ -287,7 +288,8 @@ def format_report(report: dict) -> str:
     if any(r.get("extrapolated") for r in rows):
         notes.append(f"* simulated for 'steps' steps and extrapolated to {full}")
     if report.get("growth_exponent") is not None:
-        ns = [r["n"] for r in rows if r["batch"] == 1 and "s_per_trial_full" in r]
+        ns = [r["n"] for r in rows if r["batch"] == 1 and r.get("default_path", True)
+              and "s_per_trial_full" in r]
         notes.append(f"growth exponent (s/trial ~ n^k, batch 1, n = "
                      f"{', '.join(map(str, ns))}): k = {report['growth_exponent']:.2f}")
     spread = report.get("per_neighbour_spread")

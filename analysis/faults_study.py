@@ -6,12 +6,15 @@ re-plan of :mod:`planner.faults`. Reported per cell, against the bounds for the 
 coverage and capture at ``t_arrive``, UAVs deployed at ``t_arrive``, when the re-formed
 barrier was complete, survivors that moved, collisions, safety-distance violations, and the
 largest speed and acceleration of any leg. Writes ``faults.csv``, ``faults.json`` and
-``faults.png`` (coverage and capture at arrival against the number lost, one line per loss
-time).
+``faults.png`` (two heat maps over the number lost and the loss time: coverage and capture at
+arrival, coloured by their share of the survivors' bound). Every loss time must be before the
+threat arrives. The table holds no wall time: the same seed gives the same files.
 """
 
 from __future__ import annotations
 
+import argparse
+import math
 import time
 
 from planner.cli import (Parser, add_force_option, add_scenario_option, nonnegative_int,
@@ -21,25 +24,28 @@ __all__ = ["main", "study", "plot"]
 
 
 def _ints(text: str) -> list[int]:
+    """argparse type: distinct whole numbers >= 1, comma-separated."""
     try:
         vals = [int(v) for v in text.split(",") if v.strip()]
     except ValueError:
-        raise ValueError(f"expected comma-separated whole numbers, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"expected comma-separated whole numbers, got "
+                                         f"{text!r}") from None
     if not vals or min(vals) < 1 or len(set(vals)) != len(vals):
-        raise ValueError(f"expected distinct whole numbers >= 1, got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected distinct whole numbers >= 1, got {text!r}")
     return sorted(vals)
 
 
 def _times(text: str) -> list[float]:
-    import math
-
+    """argparse type: distinct finite times >= 0 s, comma-separated."""
     try:
         vals = [float(v) for v in text.split(",") if v.strip()]
     except ValueError:
-        raise ValueError(f"expected comma-separated times [s], got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"expected comma-separated times [s], got "
+                                         f"{text!r}") from None
     if not vals or any(not math.isfinite(v) or v < 0 for v in vals) \
             or len(set(vals)) != len(vals):
-        raise ValueError(f"expected distinct finite times >= 0 s, got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected distinct finite times >= 0 s, got "
+                                         f"{text!r}")
     return sorted(vals)
 
 
@@ -49,23 +55,25 @@ def study(scenario, n: int, lost, times, *, trials: int, seed: int = 0, sigma: f
     import numpy as np
     import pandas as pd
 
-    from planner.faults import LossModel, fly_with_loss
+    from planner.faults import LossModel, fly_with_loss, loss_stream
     from planner.layouts.lattice import hex_layout
     from planner.model.rng import trial_rngs
 
     layout = hex_layout(scenario, n)
     cells = [(k, t) for k in lost for t in times]
-    for k, _ in cells:
-        LossModel(0.0, count=k).check_against(n)
+    for k, t in cells:
+        LossModel(t, count=k).check_against(n)
+        if t >= scenario.t_arrive:
+            raise ValueError(f"loss time {t:g} s is not before the threat arrives "
+                             f"(t_arrive = {scenario.t_arrive:.2f} s)")
     if progress:
         from tqdm import tqdm
 
         cells = tqdm(cells, desc="loss cells", unit="cell")
     rows = []
     for k, t in cells:
-        loss_rng = np.random.default_rng([seed, k, int(round(t * 1000))])
         res = fly_with_loss(scenario, layout, trial_rngs(seed, n, trials),
-                            LossModel(t, count=k), loss_rng=loss_rng)
+                            LossModel(t, count=k), loss_rng=loss_stream(seed, n), seed=seed)
         arr = res.at_arrival(sigma)
         runs = [res.before] + ([res.stop] if res.stop is not None else []) + list(res.legs)
         settled = res.settled_s()
@@ -87,7 +95,6 @@ def study(scenario, n: int, lost, times, *, trials: int, seed: int = 0, sigma: f
             "violations": int(sum(int(r.violations.sum()) for r in runs)),
             "max_speed_mps": float(max(r.max_speed_mps.max() for r in runs)),
             "max_accel_mps2": float(max(r.max_accel_mps2.max() for r in runs)),
-            "replan_ms": 1e3 * float(res.replan_s.mean()),
         })
     return pd.DataFrame(rows)
 
@@ -121,7 +128,7 @@ def plot(df, path, *, t_arrive: float):
                        origin="lower")
         for i in range(len(lost)):
             for j in range(len(times)):
-                text = "after\narrival" if np.isnan(value[i, j]) else fmt.format(value[i, j])
+                text = "—" if np.isnan(value[i, j]) else fmt.format(value[i, j])
                 ax.text(j, i, text, ha="center", va="center", fontsize=8)
         ax.set_xticks(range(len(times)), [f"{t:g}" for t in times])
         ax.set_yticks(range(len(lost)), [str(k) for k in lost])
@@ -177,6 +184,10 @@ def _main(args) -> int:
     from planner.model import checks
 
     checks.sigma("--sigma", args.sigma, sc.safety_radius)
+    for t in args.times:
+        if t >= sc.t_arrive:
+            raise ValueError(f"--times: {t:g} s is not before the threat arrives (t_arrive = "
+                             f"{sc.t_arrive:.2f} s)")
     for k in args.lost:
         if k >= args.n:
             raise ValueError(f"--lost: {k} is not below --n {args.n} (at least one UAV must "

@@ -310,7 +310,8 @@ class StudyConfig:
         if self.method == "sobol" and self.samples & (self.samples - 1):
             raise ValueError(f"samples must be a power of two for Sobol' sampling (its "
                              f"balance properties), got {self.samples}")
-        checks.count("n", self.n)
+        # two UAVs at least: the closest-pair output needs a pair
+        checks.count("n", self.n, minimum=2)
         checks.count("trials", self.trials)
         checks.seed("seed", self.seed)
         if self.horizon_s is not None:

@@ -36,7 +36,8 @@ import numpy as np
 from planner.model import checks
 from planner.model.scenario import Scenario
 
-__all__ = ["LossModel", "parse_loss", "choose_lost", "replan_slots", "stay_assignment",
+__all__ = ["LossModel", "parse_loss", "choose_lost", "loss_stream", "replan_slots",
+           "stay_assignment",
            "BrakeResult", "brake_to_rest", "FaultResult", "fly_with_loss"]
 
 #: [m] a survivor this close to a slot of the new barrier counts as already on it
@@ -278,8 +279,9 @@ class FaultResult:
     survivors : (trials, m) int — the survivors' indices among the ``n``
     replan : list of str — ``"subset"`` or ``"fresh"`` per trial
     moved : (trials,) int — survivors that had to fly to a different slot
-    replan_s : (trials,) float, s — wall time of each trial's re-plan (layout + assignment;
-        reported, never used by the simulation)
+    replan_s : (trials,) float, s — wall time of each trial's re-plan (the barrier, computed
+        once, plus the trial's assignment): a timing, never used by the simulation and kept
+        out of :meth:`metrics`
     t_loss : float, s
     goals : (trials, m, 3) float, m — each survivor's slot in the new barrier
     """
@@ -366,7 +368,7 @@ class FaultResult:
         runs = [self.before] + ([self.stop] if self.stop is not None else []) + list(self.legs)
         m = self.survivors.shape[1]
         trials = len(self.survivors)
-        return {
+        return {  # replan_s, a wall time, is kept apart (FaultResult.replan_s)
             "survivors": np.full(trials, float(m)),
             "deployed_at_arrival": arr["deployed"],
             "coverage_at_arrival_pct": arr["coverage_pct"],
@@ -375,7 +377,6 @@ class FaultResult:
             "capture_bound": np.full(trials, arr["capture_bound"]),
             "reformed_s": self.settled_s(),
             "moved": self.moved.astype(float),
-            "replan_s": self.replan_s,
             "collisions": sum(r.collisions for r in runs).astype(float),
             "violations": sum(r.violations for r in runs).astype(float),
             "min_pair_distance_m": np.min([r.min_pair_distance for r in runs], axis=0),
@@ -397,9 +398,17 @@ class FaultResult:
         return np.where(ok, t, np.nan)
 
 
+def loss_stream(seed: int, n: int) -> np.random.Generator:
+    """The generator that draws which UAVs are lost, for root ``seed`` and ``n`` UAVs: the
+    one stream of every entry point (``simulate --lose``, :mod:`analysis.faults_study`), so
+    the same loss loses the same UAVs in both."""
+    seed = checks.seed("seed", seed)
+    return np.random.default_rng([seed, checks.count("n", n), 1729])
+
+
 def fly_with_loss(scenario: Scenario, layout, rngs: list[np.random.Generator], loss: LossModel,
-                  *, loss_rng: np.random.Generator, horizon_s: float | None = None,
-                  budget=None, seed: int = 0, record: bool = False) -> FaultResult:
+                  *, loss_rng: np.random.Generator, budget=None, seed: int = 0,
+                  record: bool = False) -> FaultResult:
     """Planned flight of ``layout`` with the loss ``loss`` and the survivors' re-plan
     (module docstring). Every trial must lose the same number of UAVs (a count or named
     UAVs; a rate runs one trial at a time).
@@ -409,10 +418,11 @@ def fly_with_loss(scenario: Scenario, layout, rngs: list[np.random.Generator], l
     layout : Layout — the barrier the full swarm flies to
     rngs : list of numpy.random.Generator — one per trial (starts, tie-breaks)
     loss : LossModel
-    loss_rng : numpy.random.Generator — draws which UAVs are lost
-    horizon_s : float, optional — how long the survivors fly after the loss; default until
-        ``t_arrive`` plus the rest-to-rest time of the longest re-plan move, at least 60 s
-        (the run stops early once every survivor hovers)
+    loss_rng : numpy.random.Generator — draws which UAVs are lost (:func:`loss_stream`)
+    budget, seed : the layout search's budget and seed for a fresh barrier
+
+    Each leg of the survivors' flight stops once every survivor hovers, and after at most
+    :data:`LEG_HORIZON_S`.
     """
     from planner.executor.engine import run
     from planner.executor.reference import straight_line_reference
@@ -455,15 +465,17 @@ def fly_with_loss(scenario: Scenario, layout, rngs: list[np.random.Generator], l
         stop = brake_to_rest(scenario, pos, vel)
         pos = stop.final_pos
     goals = np.empty_like(pos)
-    how, moved, replan_s = [], np.zeros(trials, np.int64), np.zeros(trials)
-    for b in range(trials):  # one re-plan per trial (a planning step, not the executor's)
+    moved, replan_s = np.zeros(trials, np.int64), np.zeros(trials)
+    t0 = time.perf_counter()
+    slots, kind = replan_slots(scenario, layout, m, budget=budget, seed=seed)  # same for all
+    layout_s = time.perf_counter() - t0
+    for b in range(trials):  # each trial's survivors are assigned to the new barrier
         t0 = time.perf_counter()
-        slots, kind = replan_slots(scenario, layout, m, budget=budget, seed=seed)
         assign = stay_assignment(pos[b], slots)
-        replan_s[b] = time.perf_counter() - t0
+        replan_s[b] = layout_s + time.perf_counter() - t0
         goals[b] = slots[assign]
-        how.append(kind)
         moved[b] = int((np.linalg.norm(goals[b] - pos[b], axis=1) > STAY_TOLERANCE).sum())
+    how = [kind] * trials
     legs = []
     for waypoints in _detour(scenario, pos, goals):  # three legs, each from rest to rest
         starts = pos

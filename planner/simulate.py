@@ -183,7 +183,8 @@ def _check_resources(args, scenario, n: int) -> None:
     except ValueError as exc:
         raise UsageError(f"--horizon: {exc}") from None
     default = "planned-hex" if args.plan is not None else "hybrid"
-    sparse = uses_sparse(make_law(args.algorithm or default), scenario, n)
+    sparse = uses_sparse(make_law(args.algorithm or default), scenario, n,
+                         planned=args.plan is not None)
     check_run(args.trials, n, steps, record=bool(args.plot or args.save_trajectory
                                                  or args.html),
               force=args.force, trials_option="--trials", n_option="--n", sparse=sparse,
@@ -209,6 +210,9 @@ def _main(args) -> int:
     _check_resources(args, scenario, n)
     if args.lose is not None:
         return _simulate_loss(args, scenario, n, seed, algorithm)
+    if args.sigma != 5.0:
+        raise UsageError("--sigma is read only with --lose (the capture of the survivors' "
+                         "barrier)")
     t0 = time.perf_counter()
     result, metrics = simulate(scenario, algorithm, n, args.trials, seed,
                                horizon_s=args.horizon,
@@ -243,7 +247,7 @@ def _simulate_loss(args, scenario, n: int, seed: int, algorithm) -> int:
     import numpy as np
 
     from analysis.metrics import trial_stats
-    from planner.faults import fly_with_loss, parse_loss
+    from planner.faults import fly_with_loss, loss_stream, parse_loss
     from planner.model import checks
     from planner.model.rng import trial_rngs
 
@@ -259,6 +263,9 @@ def _simulate_loss(args, scenario, n: int, seed: int, algorithm) -> int:
         loss.check_against(n)
     except ValueError as exc:
         raise UsageError(f"--lose: {exc}") from None
+    if loss.time_s >= scenario.t_arrive:
+        raise UsageError(f"--lose: the loss at {loss.time_s:g} s is not before the threat "
+                         f"arrives (t_arrive = {scenario.t_arrive:.2f} s): nothing to re-plan")
     checks.sigma("--sigma", args.sigma, scenario.safety_radius)
     if args.plan is not None:
         from planner.plan import Plan
@@ -272,19 +279,20 @@ def _simulate_loss(args, scenario, n: int, seed: int, algorithm) -> int:
     label = f"planned {layout.method.value}, lose {args.lose}"
     t0 = time.perf_counter()
     if loss.rate is None:
-        res = fly_with_loss(scenario, layout, trial_rngs(seed, n, args.trials), loss,
-                            loss_rng=np.random.default_rng([seed, n, 1729]))
-        per = res.metrics(args.sigma)
+        results = [fly_with_loss(scenario, layout, trial_rngs(seed, n, args.trials), loss,
+                                 loss_rng=loss_stream(seed, n), seed=seed)]
     else:  # a rate loses a different number per trial: one trial at a time
-        loss_rng = np.random.default_rng([seed, n, 1729])
-        rows = [fly_with_loss(scenario, layout, [g], loss, loss_rng=loss_rng).metrics(
-            args.sigma) for g in trial_rngs(seed, n, args.trials)]
-        per = {k: np.concatenate([r[k] for r in rows]) for k in rows[0]}
+        stream = loss_stream(seed, n)
+        results = [fly_with_loss(scenario, layout, [g], loss, loss_rng=stream, seed=seed)
+                   for g in trial_rngs(seed, n, args.trials)]
+    rows = [r.metrics(args.sigma) for r in results]
+    per = {k: np.concatenate([r[k] for r in rows]) for k in rows[0]}
+    replan_s = np.concatenate([r.replan_s for r in results])
     wall = time.perf_counter() - t0
     doc = {"algorithm": label, "n": n, "trials": args.trials, "seed": seed, "plan": args.plan,
            "loss": args.lose, "sigma": args.sigma, "scenario": scenario.to_dict(),
            "metrics": {k: trial_stats(v) for k, v in per.items()},
-           "wall_s_per_trial": wall / args.trials}
+           "replan_s_per_trial": float(replan_s.mean()), "wall_s_per_trial": wall / args.trials}
     emit(args.json, doc, lambda: format_table(doc))
     return 0
 

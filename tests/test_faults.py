@@ -186,6 +186,8 @@ def test_simulate_lose_cli(capsys):
     (["--lose", "20@3", "--algorithm", "planned-hex", "--n", "20"], "--lose"),
     (["--lose", "2@3", "--algorithm", "planned-hex", "--plot", "x.png"], "--plot"),
     (["--lose", "nonsense"], "--lose"),
+    (["--lose", "2@51", "--algorithm", "planned-hex"], "--lose"),
+    (["--sigma", "3"], "--sigma"),
 ])
 def test_simulate_lose_bad_input(argv, needle, capsys, tmp_path, monkeypatch):
     from planner.simulate import main
@@ -201,6 +203,7 @@ def test_simulate_lose_bad_input(argv, needle, capsys, tmp_path, monkeypatch):
     (["--lost", "0"], "--lost"),
     (["--times", "-1"], "--times"),
     (["--times", "nan"], "--times"),
+    (["--times", "10,60"], "--times"),
     (["--trials", "0"], "--trials"),
     (["--sigma", "0"], "--sigma"),
 ])
@@ -212,18 +215,24 @@ def test_faults_study_bad_input(argv, option, capsys, tmp_path):
     assert len(err) == 1 and option in err[0]
 
 
-def test_faults_study_rows_against_the_api(tmp_path):
-    """The study's table is the API's numbers: one cell recomputed with fly_with_loss."""
+def test_faults_study_agrees_with_simulate_lose(capsys):
+    """One cell through both entry points (the same loss stream, so the same UAVs lost):
+    the same numbers; and coverage is the deployed disks' area over the survivors' Voronoi
+    reference, m 2 sqrt(3) R_s^2 (computed here, not by the code under test)."""
+    import json
+
     from analysis.faults_study import study
-    from planner.faults import fly_with_loss
-    from planner.model.rng import trial_rngs
+    from planner.simulate import main
 
     sc = Scenario()
-    df = study(sc, 12, [3], [25.0], trials=3, seed=4)
-    res = fly_with_loss(sc, hex_layout(sc, 12), trial_rngs(4, 12, 3), LossModel(25.0, count=3),
-                        loss_rng=np.random.default_rng([4, 3, 25000]))
-    arr = res.at_arrival(5.0)
-    row = df.iloc[0]
-    assert row["coverage_at_arrival_pct"] == pytest.approx(np.mean(arr["coverage_pct"]))
-    assert row["capture_at_arrival"] == pytest.approx(np.mean(arr["capture"]))
-    assert row["moved"] == pytest.approx(res.moved.mean())
+    row = study(sc, 12, [3], [25.0, 47.0], trials=3, seed=4).iloc[1]
+    assert main(["--lose", "3@47", "--algorithm", "planned-hex", "--n", "12", "--trials", "3",
+                 "--seed", "4", "--json", "-"]) == 0
+    m = json.loads(capsys.readouterr().out)["metrics"]
+    assert row["coverage_at_arrival_pct"] == pytest.approx(m["coverage_at_arrival_pct"]["mean"])
+    assert row["capture_at_arrival"] == pytest.approx(m["capture_at_arrival"]["mean"])
+    assert row["moved"] == pytest.approx(m["moved"]["mean"])
+    r = sc.safety_radius
+    expected = 100 * row["deployed_at_arrival"] * np.pi * r**2 / (9 * 2 * np.sqrt(3) * r**2)
+    assert row["coverage_at_arrival_pct"] == pytest.approx(expected)
+    assert row["deployed_at_arrival"] < 9  # lost at 47 s: not all re-formed by 50.4 s

@@ -252,7 +252,16 @@ def test_auto_is_numba_for_the_default_hybrid():
     np.testing.assert_array_equal(auto.final_pos, numba.final_pos)
     assert not compiled.unsupported(bind_law(HybridLaw(), SC), slots=None, reference=None,
                                     sparse=engine.uses_sparse(None, SC, 15))
-    assert engine.uses_sparse(None, SC, engine.SPARSE_AUTO_N)  # large n: sparse, numpy
+    # the compiled kernel keeps the hybrid dense up to its own threshold; numpy laws and the
+    # numpy kernel go sparse from SPARSE_AUTO_N
+    n_mid = engine.SPARSE_AUTO_N
+    assert engine.SPARSE_AUTO_N < engine.SPARSE_AUTO_N_COMPILED
+    assert not engine.uses_sparse(None, SC, n_mid)
+    assert engine.uses_compiled(None, SC, n_mid)
+    assert engine.uses_sparse(None, SC, n_mid, kernel="numpy")
+    assert engine.uses_sparse(None, SC, n_mid, planned=True)
+    assert engine.uses_sparse(None, SC, engine.SPARSE_AUTO_N_COMPILED)  # sparse, numpy
+    assert not engine.uses_compiled(None, SC, engine.SPARSE_AUTO_N_COMPILED)
 
 
 @pytest.mark.parametrize("kernel", ["fast", "NUMBA", None, 1])

@@ -28,7 +28,10 @@ def test_memory_model_bounds_the_measured_peak(batch, n, law):
     sc = Scenario(start_separation=0.0)
     tracemalloc.start()
     try:
-        run(sc, n, trial_rngs(0, n, batch), horizon_s=20 * sc.dt, stop_when_settled=False)
+        # the model is the numpy path's (the compiled kernel holds far less: one trial's
+        # 6 n^2 floats), and tracemalloc would also count numba's first import here
+        run(sc, n, trial_rngs(0, n, batch), horizon_s=20 * sc.dt, stop_when_settled=False,
+            kernel="numpy")
         _, peak = tracemalloc.get_traced_memory()
     finally:
         tracemalloc.stop()

@@ -45,12 +45,17 @@ __all__ = ["Status", "Mode", "RunResult", "run", "uses_sparse", "uses_compiled",
 
 #: Bump when a change of the executor changes any run's numbers (stored results then
 #: recompute: analysis.experiment.store puts it in every digest).
-EXECUTOR_VERSION = 5  # 4: run(kernel="auto") flies the hybrid two-phase runs compiled;
-#   5: the sparse path's Verlet lists (pairs in (b, i, j) order) and SPARSE_AUTO_N = 150
+EXECUTOR_VERSION = 6  # 4: run(kernel="auto") flies the hybrid two-phase runs compiled;
+#   5: the sparse path's Verlet lists (pairs in (b, i, j) order) and SPARSE_AUTO_N = 150;
+#   6: compiled-kernel runs stay dense up to SPARSE_AUTO_N_COMPILED
 #: ``run(pairs="auto")`` takes the sparse path from this many UAVs per trial: where it became
 #: faster than the dense numpy path for the filtered hybrid over a full horizon (batch 1:
 #: between 100 and 150, paper and scaled engagement; batch 50: between 50 and 100)
 SPARSE_AUTO_N = 150
+#: ... and from this many for a run the compiled dense kernel can fly (the hybrid in the
+#: two-phase mode): where sparse numpy overtakes that kernel (between 400 and 1000 in two
+#: measurements, about 600 on a log scale); the kernel's memory is 6 n^2 floats per trial
+SPARSE_AUTO_N_COMPILED = 600
 _CHUNK = 64  # [steps] random draws are taken from each trial's stream this many steps at once
 
 
@@ -71,15 +76,25 @@ class _Uniforms:
         return self._block[step % _CHUNK]
 
 
-def _sparse_mode(pairs, n: int, bound: BoundLaw) -> bool:
-    """Whether :func:`run` takes the sparse path (``pairs`` checked here)."""
+def _sparse_mode(pairs, n: int, bound: BoundLaw, *, compilable: bool = False) -> bool:
+    """Whether :func:`run` takes the sparse path (``pairs`` checked here); ``compilable``:
+    the compiled dense kernel could fly the run, which moves ``auto``'s threshold to
+    :data:`SPARSE_AUTO_N_COMPILED`."""
     if pairs not in ("auto", "dense", "sparse"):
         raise ValueError(f"pairs must be 'auto', 'dense' or 'sparse', got {pairs!r}")
     finite = bound.pair_range is not None
     if pairs == "sparse" and not finite:
         raise ValueError(f"pairs='sparse': the law {bound.name!r} does not state the range "
                          "of its pair forces (BoundLaw.pair_range); use pairs='dense'")
-    return finite and (pairs == "sparse" or (pairs == "auto" and n >= SPARSE_AUTO_N))
+    threshold = SPARSE_AUTO_N_COMPILED if compilable else SPARSE_AUTO_N
+    return finite and (pairs == "sparse" or (pairs == "auto" and n >= threshold))
+
+
+def _compilable(kernel, bound: BoundLaw, *, slots=None, reference=None,
+                velocities=None) -> bool:
+    """Whether the compiled kernel could fly this run on dense pairs."""
+    return (kernel != "numpy" and velocities is None and compiled.unsupported(
+        bound, slots=slots, reference=reference, sparse=False) is None)
 
 
 def _compiled_mode(kernel, bound: BoundLaw, *, slots, reference, sparse: bool) -> bool:
@@ -104,10 +119,13 @@ def _sparse_cutoff(bound: BoundLaw, filtered: bool) -> float:
                safety.tally_cutoff(sc))
 
 
-def uses_sparse(law, scenario: Scenario, n: int, pairs: str = "auto") -> bool:
-    """Whether :func:`run` with these arguments takes the sparse pair path (what the
-    resource guards of :mod:`planner.resources` need to know before a run)."""
-    return _sparse_mode(pairs, n, bind_law(HybridLaw() if law is None else law, scenario))
+def uses_sparse(law, scenario: Scenario, n: int, pairs: str = "auto", *,
+                kernel: str = "auto", planned: bool = False) -> bool:
+    """Whether :func:`run` with these arguments (``planned``: with slots) takes the sparse
+    pair path (what the resource guards of :mod:`planner.resources` need to know before a
+    run)."""
+    bound = bind_law(HybridLaw() if law is None else law, scenario)
+    return _sparse_mode(pairs, n, bound, compilable=not planned and _compilable(kernel, bound))
 
 
 def uses_compiled(law, scenario: Scenario, n: int, pairs: str = "auto",
@@ -116,7 +134,8 @@ def uses_compiled(law, scenario: Scenario, n: int, pairs: str = "auto",
     kernel of :mod:`planner.executor.compiled` (what a benchmark reports it timed)."""
     bound = bind_law(HybridLaw() if law is None else law, scenario)
     return _compiled_mode(kernel, bound, slots=None, reference=None,
-                          sparse=_sparse_mode(pairs, n, bound))
+                          sparse=_sparse_mode(pairs, n, bound,
+                                              compilable=_compilable(kernel, bound)))
 
 
 def horizon_steps(scenario: Scenario, horizon_s) -> int:
@@ -143,6 +162,8 @@ def _checked_inputs(scenario, n, rngs, *, slots, grid, record, stop_when_settled
     if len(rngs) == 0:
         raise ValueError("rngs must hold one generator per trial (got none)")
     rngs = [checks.generator(f"rngs[{k}]", g) for k, g in enumerate(rngs)]
+    if slot_separation is not None:
+        checks.positive("slot_separation", slot_separation)
     if grid is not None and not isinstance(grid, PolarGrid):
         raise ValueError(f"grid must be a PolarGrid or None, got {type(grid).__name__}")
     checks.flag("record", record)
@@ -259,7 +280,8 @@ def run(scenario: Scenario, n: int, rngs: list[np.random.Generator], *,
                                      slot_separation=slot_separation)
     batch = len(rngs)
     bound = bind_law(HybridLaw() if law is None else law, scenario)
-    sparse = _sparse_mode(pairs, n, bound)
+    sparse = _sparse_mode(pairs, n, bound, compilable=_compilable(
+        kernel, bound, slots=slots, reference=reference, velocities=velocities))
     if velocities is not None and kernel == "numba":
         raise ValueError("kernel='numba' flies from rest only; with velocities use "
                          "kernel='numpy' or 'auto'")
