@@ -31,10 +31,15 @@ from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist
 
 __all__ = [
-    "min_sum_squares_assignment",
-    "bottleneck_assignment",
+    "LevelGraph",
+    "WorkBudgetExceeded",
     "assignment_costs",
+    "bottleneck_assignment",
+    "bottleneck_distance_lower_bound",
     "check_assignment",
+    "min_sum_squares_assignment",
+    "min_sum_squares_assignment_sparse",
+    "swap_violation",
 ]
 
 
@@ -100,7 +105,7 @@ def assignment_costs(cost, assignment) -> np.ndarray:
     return c[np.arange(c.shape[0]), a]
 
 
-def min_sum_squares_assignment(starts, slots) -> np.ndarray:
+def min_sum_squares_assignment(starts, slots, *, method: str = "dense") -> np.ndarray:
     """Assignment minimising the sum of squared start-to-slot distances.
 
     Parameters
@@ -109,6 +114,14 @@ def min_sum_squares_assignment(starts, slots) -> np.ndarray:
         UAV positions.
     slots : (m, d) array_like of float, m, with ``m >= n``
         Slot positions; ``m - n`` slots stay empty.
+    method : ``"dense"`` (default), ``"sparse"`` or ``"auto"``
+        ``"dense"``: ``linear_sum_assignment`` on the ``(n, m)`` matrix. ``"sparse"``:
+        :func:`min_sum_squares_assignment_sparse` (certified optimal to within
+        :data:`SPARSE_GAP_REL` of the cost, else the dense solver). ``"auto"``: sparse above
+        :data:`DENSE_MAX_PAIRS` pairs ``n m``. The default stays dense: on the scaled
+        engagement the sparse solver is not yet faster (measured: 0.8 s against 0.4 s at
+        n = 1000, about 85 s against 16 s at n = 3000, where its candidate graph needs
+        ``k = 512`` before it has a full matching).
 
     Returns
     -------
@@ -122,6 +135,8 @@ def min_sum_squares_assignment(starts, slots) -> np.ndarray:
                          f"and {q.shape[1]}")
     if q.shape[0] < p.shape[0]:
         raise ValueError(f"slots ({q.shape[0]}) must number at least the UAVs ({p.shape[0]})")
+    if _use_sparse(method, p.shape[0], q.shape[0]):
+        return min_sum_squares_assignment_sparse(p, q)
     rows, cols = linear_sum_assignment(cdist(p, q, "sqeuclidean"))
     out = np.empty(p.shape[0], dtype=np.int64)
     out[rows] = cols
@@ -208,58 +223,77 @@ def _knn(tree, starts: np.ndarray, k: int, m: int) -> tuple[np.ndarray, np.ndarr
     return d.reshape(len(starts), k), j.reshape(len(starts), k).astype(np.int64)
 
 
-def _auction(cols: np.ndarray, cost: np.ndarray, m: int, eps_final: float,
-             max_rounds: int) -> tuple[np.ndarray, np.ndarray] | None:
-    """Forward auction with epsilon scaling (Bertsekas 1988) on a padded candidate graph:
-    ``cols``, ``cost`` ``(n, K)`` (padding: cost ``inf``). Jacobi bidding, vectorised: each
-    round every unassigned UAV bids for its best slot ``j1`` (least ``c + price``), raising
-    the price by its margin over the second best plus ``eps``; each slot takes its highest
-    bid. Ends with every UAV assigned and ``eps_final``-complementary slackness
-    (``c_i,a(i) + p_a(i) <= min_j (c_ij + p_j) + eps``). ``None`` if ``max_rounds`` is spent
-    (without a full matching on the graph the prices climb forever)."""
-    n, K = cost.shape
-    finite = cost[np.isfinite(cost)]
-    scale = max(float(finite.max() - finite.min()) if len(finite) else 1.0, eps_final)
-    price = np.zeros(m)
-    eps = max(scale / 4.0, eps_final)
-    rounds = 0
+def _auction_py(indptr, indices, cost, price, assign, owner, eps, eps_final, factor,
+                max_bids, scale):  # pragma: no cover - compiled by numba (_auction_kernel)
+    """Forward auction with epsilon scaling (Bertsekas 1988), Gauss--Seidel, on a CSR
+    candidate graph (row ``i``: slots ``indices[indptr[i]:indptr[i+1]]``, costs ``cost``).
+    An unassigned UAV bids for its best slot ``j1`` (least ``c + price``), raising the price
+    by its margin over the second best plus ``eps``, and takes the slot from its owner.
+    ``price`` (warm start) is updated in place; each phase ends with every UAV assigned and
+    ``eps``-complementary slackness (``c_ia(i) + p_a(i) <= min_j (c_ij + p_j) + eps`` on the
+    graph), then ``eps /= factor`` until ``eps_final``. Returns the number of bids, or -1
+    once ``max_bids`` are spent (a graph without a full matching bids forever)."""
+    n = len(indptr) - 1
+    queue = np.empty(n, np.int64)
+    bids = 0
     while True:
-        owner = np.full(m, -1, dtype=np.int64)
-        assign = np.full(n, -1, dtype=np.int64)
-        todo = np.arange(n)
-        while len(todo):
-            rounds += 1
-            if rounds > max_rounds:
-                return None
-            vals = cost[todo] + price[cols[todo]]
-            if K >= 2:
-                two = np.argpartition(vals, 1, axis=1)[:, :2]
-                v = np.take_along_axis(vals, two, axis=1)
-                swap = v[:, 1] < v[:, 0]
-                two[swap] = two[swap][:, ::-1]
-                v[swap] = v[swap][:, ::-1]
-                b1, v1, v2 = two[:, 0], v[:, 0], v[:, 1]
-            else:
-                b1, v1 = np.zeros(len(todo), dtype=np.int64), vals[:, 0]
-                v2 = np.full(len(todo), np.inf)
-            v2 = np.where(np.isfinite(v2), v2, v1 + scale)
-            j1 = cols[todo, b1]
-            bid = price[j1] + (v2 - v1) + eps
-            order = np.lexsort((-bid, j1))
-            j_sorted = j1[order]
-            first = np.ones(len(order), bool)
-            first[1:] = j_sorted[1:] != j_sorted[:-1]
-            win = order[first]
-            jw, iw = j1[win], todo[win]
-            prev = owner[jw]
-            assign[prev[prev >= 0]] = -1
-            owner[jw] = iw
-            assign[iw] = jw
-            price[jw] = bid[win]
-            todo = np.flatnonzero(assign < 0)
+        for j in range(len(owner)):
+            owner[j] = -1
+        for i in range(n):
+            assign[i] = -1
+            queue[i] = i
+        head = 0
+        tail = 0
+        count = n
+        while count > 0:
+            i = queue[head]
+            head = head + 1 if head + 1 < n else 0
+            count -= 1
+            best = np.inf
+            second = np.inf
+            jb = -1
+            for e in range(indptr[i], indptr[i + 1]):
+                v = cost[e] + price[indices[e]]
+                if v < best:
+                    second = best
+                    best = v
+                    jb = indices[e]
+                elif v < second:
+                    second = v
+            if second == np.inf:
+                second = best + scale
+            price[jb] += second - best + eps
+            prev = owner[jb]
+            owner[jb] = i
+            assign[i] = jb
+            if prev >= 0:
+                assign[prev] = -1
+                queue[tail] = prev
+                tail = tail + 1 if tail + 1 < n else 0
+                count += 1
+            bids += 1
+            if bids > max_bids:
+                return -1
         if eps <= eps_final:
-            return assign, price
-        eps = max(eps / 8.0, eps_final)
+            return bids
+        eps = max(eps / factor, eps_final)
+
+
+_AUCTION = []
+
+
+def _auction_kernel():
+    """:func:`_auction_py` compiled by numba (imported on first use; ``cache=True``, so a
+    second process loads it from disk)."""
+    if not _AUCTION:
+        from numba import njit
+
+        _AUCTION.append(njit(cache=True, nogil=True)(_auction_py))
+    return _AUCTION[0]
+
+
+#: Accepted certified gap, relative to the cost (below it the result counts as optimal).
+SPARSE_GAP_REL = 1e-9
 
 
 def min_sum_squares_assignment_sparse(starts, slots, *, k: int = SPARSE_K,
@@ -267,28 +301,33 @@ def min_sum_squares_assignment_sparse(starts, slots, *, k: int = SPARSE_K,
     """:func:`min_sum_squares_assignment` without an ``(n, m)`` matrix, with a certificate
     of optimality from LP duality (the gap is computed, not assumed).
 
-    1. Candidate graph: the ``k`` nearest slots of every UAV and the ``k`` nearest UAVs of
-       every slot (``scipy.spatial.cKDTree``); ``k`` doubles while it has no matching
-       covering every UAV (at ``k >= n`` the dense solver runs instead).
-    2. An auction with epsilon scaling (:func:`_auction`, vectorised) assigns on the graph;
-       its prices ``w >= 0`` are the slot potentials.
-    3. Every pair is checked at once: ``c_ij + w_j = |(p_i, 0) - (q_j, sqrt w_j)|^2`` is a
-       squared distance one dimension up, so one k-d tree query over the lifted slots gives
-       ``u_i = min_j (c_ij + w_j)`` over *all* slots exactly. Then ``(u, w)`` is feasible for
-       the dual of the assignment LP (``u_i - w_j <= c_ij``, ``w >= 0``), so by weak duality
-       every assignment costs at least ``D = sum u - sum w``; the result costs ``P``, so it
-       is optimal to within the computed gap ``P - D``. A UAV whose lifted nearest slots
-       are off its list gets them added, and 2--3 repeat (the graph only grows).
-    4. Accepted when ``P - D <= 1e-9 P`` (the auction's last ``eps`` is ``1e-12`` of the
-       cost range, so the gap is at most about ``n eps``; on random instances the result is
-       the dense optimum). Otherwise the dense solver runs.
+    1. Candidate graph: the ``k`` nearest slots of each UAV's image under the Gaussian
+       optimal-transport map (:func:`_gaussian_map`) and each slot's ``k`` nearest UAVs;
+       ``k`` doubles while it has no matching covering every UAV (at ``k >= n`` the dense
+       solver runs instead).
+    2. A forward auction with epsilon scaling (:func:`_auction_py`, compiled by numba)
+       assigns on the graph; its prices ``w >= 0`` are the slot potentials. Every pair
+       is then checked at once: ``c_ij + w_j = |(p_i, 0) - (q_j, sqrt w_j)|^2`` is a squared
+       distance one dimension up, so one k-d tree query over the lifted slots gives ``u_i =
+       min_j (c_ij + w_j)`` over *all* slots exactly. ``(u, w)`` (empty slots' ``w`` set to
+       0) is feasible for the dual of the assignment LP (``u_i - w_j <= c_ij``, ``w >= 0``),
+       so by weak duality every assignment costs at least ``D = sum u - sum w``; the result
+       costs ``P``, so it is optimal to within the computed gap ``P - D = sum_i r_i``
+       (``r_i = c_ia(i) + w_a(i) - u_i >= 0``). A UAV whose lifted nearest slots are off its
+       list gets them added, and the auction resumes from its prices (the graph only grows).
+    3. Accepted when ``P - D <=`` :data:`SPARSE_GAP_REL` ``P``; otherwise the dense solver
+       runs.
 
-    ``info`` (a dict), if given, receives ``k``, ``edges``, ``rounds`` (auctions), ``gap``
-    (``P - D`` [m^2], the certified suboptimality bound) and ``fallback`` (``False`` or why
-    the dense solver ran).
+    **What the result guarantees (CAPT).** Swapping the goals of UAVs ``i`` and ``j``
+    changes the cost by ``2 (s_i - s_j) . (g_i - g_j)``, and by duality by at least ``-(r_i
+    + r_j)``; so ``(s_i - s_j) . (g_i - g_j) >= -gap / 2`` for every pair (``>= 0``, the
+    CAPT condition, when the gap is 0; :func:`swap_violation` measures it).
+
+    ``info`` (a dict), if given, receives ``k``, ``edges``, ``rounds`` (auction restarts),
+    ``bids``, ``gap`` (``P - D`` [m^2], the certified suboptimality bound), ``cost`` (``P``),
+    ``levels`` (solves, the warm-start subsamples included) and ``fallback`` (``False`` or
+    why the dense solver ran).
     """
-    from scipy.spatial import cKDTree
-
     p = _points("starts", starts)
     q = _points("slots", slots)
     if p.shape[1] != q.shape[1]:
@@ -297,47 +336,55 @@ def min_sum_squares_assignment_sparse(starts, slots, *, k: int = SPARSE_K,
     n, m = len(p), len(q)
     if m < n:
         raise ValueError(f"slots ({m}) must number at least the UAVs ({n})")
-    k = int(k)
-    if k < 1:
-        raise ValueError(f"k must be >= 1, got {k}")
+    if isinstance(k, bool) or int(k) != k or k < 1:
+        raise ValueError(f"k must be an integer >= 1, got {k!r}")
     info = {} if info is None else info
-    info.update(fallback=False, rounds=0, gap=0.0)
+    info.update(fallback=False, rounds=0, gap=0.0, bids=0, levels=0)
+    out = _sos_sparse(p, q, int(k), info)
+    if isinstance(out, str):
+        info.update(fallback=out, edges=n * m)
+        return min_sum_squares_assignment(p, q, method="dense")
+    return out[0]
 
-    def dense(why: str) -> np.ndarray:
-        info.update(fallback=why, edges=n * m)
-        return min_sum_squares_assignment(p, q)
 
-    img = _gaussian_map(p, q)
-    tree_q, tree_p = cKDTree(q), cKDTree(img)
-    while True:
-        if k >= n:
-            return dense("k reached n")
-        _, j = _knn(tree_q, img, k, m)
-        _, i = _knn(tree_p, q, k, n)
-        rows = np.concatenate([np.repeat(np.arange(n), k), i.ravel()])
-        cols = np.concatenate([j.ravel(), np.repeat(np.arange(m), k)])
-        if _has_full_matching(rows, cols, n, m):
-            break
-        k *= 2
+def _sos_sparse(p: np.ndarray, q: np.ndarray, k: int, info: dict):
+    """``(assignment, prices)`` certified within :data:`SPARSE_GAP_REL`, or the reason
+    (str) to fall back to the dense solver."""
+    n, m = len(p), len(q)
+    info["levels"] += 1
+    tree_p, tree = cKDTree(p), cKDTree(q)
+    src = _gaussian_map(p, q)
+    if k >= n:
+        return "k reached n"
+    _, j = _knn(tree, src, k, m)
+    _, i = _knn(tree_p, q, k, n)
+    rows = np.concatenate([np.repeat(np.arange(n), k), i.ravel()])
+    cols = np.concatenate([j.ravel(), np.repeat(np.arange(m), k)])
+    extra_r, extra_c = _complete_matching(rows, cols, src, q)
+    rows, cols = np.concatenate([rows, extra_r]), np.concatenate([cols, extra_c])
     info["k"] = k
+    price = np.zeros(m)
+    auction = _auction_kernel()
     extra = min(4, m)
+    eps = None
     while True:
         info["rounds"] += 1
         key = np.unique(rows * m + cols)
         rows, cols = key // m, key % m
-        counts = np.bincount(rows, minlength=n)
-        width = int(counts.max())
-        pos = np.arange(len(rows)) - np.repeat(np.cumsum(counts) - counts, counts)
-        pc = np.zeros((n, width), dtype=np.int64)
-        pcost = np.full((n, width), np.inf)
-        pc[rows, pos] = cols
-        pcost[rows, pos] = np.sum((p[rows] - q[cols]) ** 2, axis=1)
-        fin = pcost[np.isfinite(pcost)]
-        eps = 1e-12 * max(float(fin.max() - fin.min()), 1e-300)
-        res = _auction(pc, pcost, m, eps, max_rounds=200 * n + 10_000)
-        if res is None:
-            return dense("auction rounds exhausted")
-        assignment, w = res
+        indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=n))])
+        cost = np.sum((p[rows] - q[cols]) ** 2, axis=1)
+        scale = max(float(cost.max() - cost.min()), 1e-300)
+        eps_final = SPARSE_GAP_REL * 0.01 * max(float(np.mean(cost)), 1e-300)
+        if eps is None:
+            eps = scale / 4.0
+        assignment = np.empty(n, dtype=np.int64)
+        owner = np.empty(m, dtype=np.int64)
+        bids = auction(indptr, cols, cost, price, assignment, owner, eps, eps_final, 8.0,
+                       20_000 * n + 1_000_000, scale)
+        if bids < 0:
+            return "auction bids exhausted"
+        info["bids"] += bids
+        w = price - price.min() if m == n else price.copy()
         empty = np.ones(m, bool)
         empty[assignment] = False
         w[empty] = 0.0  # an empty slot's price only lowers the dual bound; u is recomputed
@@ -346,19 +393,43 @@ def min_sum_squares_assignment_sparse(starts, slots, *, k: int = SPARSE_K,
         u = d[:, 0] ** 2
         mine = np.sum((p - q[assignment]) ** 2, axis=1)
         primal = float(np.sum(mine))
-        gap = primal - (float(np.sum(u)) - float(np.sum(w)))
-        bad_rows = np.flatnonzero(u < mine + w[assignment] - 2 * eps)
+        reduced = mine + w[assignment] - u
+        gap = float(np.sum(reduced))
+        bad_rows = np.flatnonzero(reduced > 2 * eps_final)
         add = np.empty(0, dtype=np.int64)
         if len(bad_rows):
             new = (bad_rows[:, None] * m + jj[bad_rows]).ravel()
             add = np.setdiff1d(new, key)
         if len(add) == 0:
-            info.update(edges=len(rows), gap=gap)
-            if gap <= 1e-9 * max(primal, 1e-300):
-                return assignment
-            return dense(f"duality gap {gap:.3g} m^2 too large")
+            info.update(edges=len(rows), gap=max(gap, 0.0), cost=primal)
+            if gap <= SPARSE_GAP_REL * max(primal, 1e-300):
+                return assignment, w
+            return f"duality gap {gap:.3g} m^2 too large"
         rows = np.concatenate([rows, add // m])
         cols = np.concatenate([cols, add % m])
+        # resume from the prices, scaling from the largest violation the new pairs fix
+        eps = max(float(reduced[bad_rows].max()) / 4.0, eps_final)
+
+
+def swap_violation(starts, goals, *, chunk: int = 1024) -> float:
+    """``max(0, -min_{i<j} (s_i - s_j) . (g_i - g_j))`` [m^2] over all pairs, in chunks of
+    ``chunk`` rows (no ``(n, n)`` array): 0 when no swap of two goals lowers the sum of
+    squares, the CAPT separation condition (module docstring)."""
+    s = _points("starts", starts)
+    g = _points("goals", goals)
+    if s.shape != g.shape:
+        raise ValueError(f"goals must have the shape of starts {s.shape}, got {g.shape}")
+    chunk = int(chunk)
+    if chunk < 1:
+        raise ValueError(f"chunk must be >= 1, got {chunk}")
+    worst = 0.0
+    n = len(s)
+    for lo in range(0, n, chunk):
+        hi = min(lo + chunk, n)
+        ds = s[lo:hi, None, :] - s[None, :, :]
+        dg = g[lo:hi, None, :] - g[None, :, :]
+        worst = max(worst, -float(np.min(np.einsum("abk,abk->ab", ds, dg))))
+    return worst
 
 
 def _gaussian_map(p: np.ndarray, q: np.ndarray) -> np.ndarray:
@@ -383,6 +454,104 @@ def _gaussian_map(p: np.ndarray, q: np.ndarray) -> np.ndarray:
     h = msqrt(cq)
     a = h @ msqrt(h @ cp_ @ h, inverse=True) @ h
     return q.mean(axis=0) + (p - p.mean(axis=0)) @ a.T
+
+
+class WorkBudgetExceeded(RuntimeError):
+    """A sparse computation would pass its work budget (a count of listed pairs, never a
+    wall-clock time); the caller reports what it has proven so far."""
+
+
+def _directions(count: int) -> np.ndarray:
+    """``count`` unit vectors spread over a hemisphere (Fibonacci lattice), ``(count, 3)``;
+    with their negatives they cover the sphere. Deterministic."""
+    k = np.arange(count) + 0.5
+    z = k / count  # (0, 1): upper hemisphere
+    phi = np.pi * (3.0 - np.sqrt(5.0)) * k
+    r = np.sqrt(1.0 - z * z)
+    return np.column_stack([r * np.cos(phi), r * np.sin(phi), z])
+
+
+def bottleneck_distance_lower_bound(starts, slots, *, directions: int = 256,
+                                    chunk: int = 32) -> tuple[float, np.ndarray]:
+    """Certified lower bound on the Euclidean bottleneck ``r* = min_a max_i |p_i -
+    q_a(i)|`` (distinct slots, ``m >= n``) without an ``(n, m)`` matrix.
+
+    The largest of three Hall-type bounds, each true of *every* assignment:
+
+    - **nearest slot:** UAV ``i`` flies at least to its nearest slot, ``r* >= max_i min_j
+      |p_i - q_j|`` (k-d tree);
+    - **nearest UAV** (``m == n`` only, every slot filled): ``r* >= max_j min_i |p_i -
+      q_j|``;
+    - **half-spaces:** for a unit vector ``e`` let ``a_1 >= a_2 >= ...`` be the UAVs'
+      projections ``e . p`` and ``b_1 >= b_2 >= ...`` the slots'. The ``k`` UAVs of largest
+      projection need ``k`` distinct slots, and a slot within ``r`` of a UAV projecting to
+      ``>= a_k`` projects to ``>= a_k - r`` (projection is 1-Lipschitz), so at least ``k``
+      slots project there: ``b_k >= a_k - r*``, i.e. ``r* >= max_k (a_k - b_k)``. This is
+      Hall's condition on the UAVs of one half-space; it is checked for ``directions``
+      vectors of a Fibonacci hemisphere and their negatives.
+
+    Parameters
+    ----------
+    starts : (n, d) array_like of float, m
+    slots : (m, d) array_like of float, m, ``m >= n``
+    directions : int, >= 0 -- half-space directions per sign (3-D only; ``0``: none)
+    chunk : int, >= 1 -- directions projected at once (memory ``~ 16 (n + m) chunk`` bytes)
+
+    Returns
+    -------
+    bound : float, m
+        ``<= r*`` (lowered by ``1e-9`` of the coordinates' scale against rounding).
+    nearest : (n,) ndarray of float, m
+        Each UAV's distance to its nearest slot.
+    """
+    p = _points("starts", starts)
+    q = _points("slots", slots)
+    if p.shape[1] != q.shape[1]:
+        raise ValueError(f"starts and slots must have the same dimension, got {p.shape[1]} "
+                         f"and {q.shape[1]}")
+    n, m = len(p), len(q)
+    if m < n:
+        raise ValueError(f"slots ({m}) must number at least the UAVs ({n})")
+    if isinstance(directions, bool) or int(directions) != directions or directions < 0:
+        raise ValueError(f"directions must be an integer >= 0, got {directions!r}")
+    chunk = int(chunk)
+    if chunk < 1:
+        raise ValueError(f"chunk must be >= 1, got {chunk}")
+    nearest = cKDTree(q).query(p, k=1)[0].reshape(n)
+    bound = float(nearest.max())
+    if m == n:
+        bound = max(bound, float(cKDTree(p).query(q, k=1)[0].max()))
+    if directions and p.shape[1] == 3:
+        e = _directions(int(directions))
+        for lo in range(0, len(e), chunk):
+            block = e[lo:lo + chunk].T
+            a = np.sort(p @ block, axis=0)  # ascending, (n, c)
+            b = np.sort(q @ block, axis=0)  # (m, c)
+            bound = max(bound, float(np.max(a[::-1] - b[::-1][:n])),  # top k of +e
+                        float(np.max(b[:n] - a)))  # top k of -e
+    scale = max(float(np.abs(p).max()), float(np.abs(q).max()), 1.0)
+    return max(bound - 1e-9 * scale, 0.0), nearest
+
+
+def _complete_matching(rows, cols, src: np.ndarray, q: np.ndarray):
+    """Pairs that make the graph ``(rows, cols)`` have a matching covering every UAV: a
+    maximum matching of the graph (Hopcroft--Karp), its unmatched UAVs paired with free
+    slots in the order of their projections on the slots' principal axis (so the added
+    pairs are short-ish; the auction and the certificate decide the result)."""
+    n, m = len(src), len(q)
+    g = csr_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)), shape=(n, m))
+    match = maximum_bipartite_matching(g, perm_type="column")
+    free_r = np.flatnonzero(match < 0)
+    if len(free_r) == 0:
+        return np.empty(0, np.int64), np.empty(0, np.int64)
+    used = np.zeros(m, bool)
+    used[match[match >= 0]] = True
+    free_c = np.flatnonzero(~used)
+    axis = np.linalg.svd(q - q.mean(axis=0), full_matrices=False)[2][0]
+    r_order = free_r[np.argsort(src[free_r] @ axis, kind="stable")]
+    c_order = free_c[np.argsort(q[free_c] @ axis, kind="stable")]
+    c_pick = c_order[np.round(np.linspace(0, len(c_order) - 1, len(r_order))).astype(np.int64)]
+    return r_order.astype(np.int64), c_pick.astype(np.int64)
 
 
 def _has_full_matching(rows, cols, n, m) -> bool:
@@ -411,8 +580,11 @@ class LevelGraph:
     again; the graph only grows, so this ends.
     """
 
-    def __init__(self, starts, slots, cost, *, k: int = SPARSE_K):
+    def __init__(self, starts, slots, cost, *, k: int = SPARSE_K,
+                 max_work: int | None = None):
 
+        self.max_work = None if max_work is None else int(max_work)
+        self.work = 0  # pairs handed to Hopcroft--Karp, summed over its runs
         self.p, self.q = np.asarray(starts, float), np.asarray(slots, float)
         self.n, self.m = len(self.p), len(self.q)
         self.cost_fn = cost
@@ -441,6 +613,10 @@ class LevelGraph:
         """A maximum matching of ``{(i, j) : cost_ij <= level}`` over *all* pairs:
         ``match[i]`` = slot or -1 (class docstring: the certificate)."""
         while True:
+            self.work += len(self.rows)
+            if self.max_work is not None and self.work > self.max_work:
+                raise WorkBudgetExceeded(f"more than {self.max_work} pairs handed to "
+                                         "Hopcroft--Karp")
             g = self._graph(level)
             match = maximum_bipartite_matching(g, perm_type="column")
             free = np.flatnonzero(match < 0)
@@ -477,19 +653,22 @@ class LevelGraph:
         """Size of a maximum matching of ``{cost <= level}`` over all pairs (exact)."""
         return int(np.sum(self.matching(level) >= 0))
 
-    def bottleneck(self) -> tuple[np.ndarray, int]:
+    def bottleneck(self, lower: int | None = None) -> tuple[np.ndarray, int]:
         """The bottleneck assignment: the least ``level`` whose graph has a matching
         covering every UAV (binary search over the integers from ``max_i`` of each UAV's
-        cheapest slot, each test :meth:`matching`, so exact), and among the assignments on
-        the listed pairs within it one of least total cost
-        (``min_weight_full_bipartite_matching``)."""
+        cheapest slot, or from ``lower`` if larger -- a proven lower bound on the value,
+        e.g. :func:`bottleneck_distance_lower_bound` -- each test :meth:`matching`, so
+        exact), and among the assignments on the listed pairs within it one of least total
+        cost (``min_weight_full_bipartite_matching``). Raises :class:`WorkBudgetExceeded`
+        once the pairs handed to Hopcroft--Karp, summed over its runs, pass ``max_work``
+        (a count of work, never a wall-clock time)."""
         from scipy.sparse.csgraph import min_weight_full_bipartite_matching
 
-        lo = int(self.nearest.max())
-        hi = lo
+        base = max(int(self.nearest.max()), -1 if lower is None else int(lower))
+        lo = hi = base
         while self.matching_size(hi) < self.n:  # gallop up to a feasible level
             lo = hi + 1
-            hi = lo + 2 * (hi - int(self.nearest.max())) + 1
+            hi = lo + 2 * (hi - base) + 1
         while lo < hi:
             mid = (lo + hi) // 2
             if self.matching_size(mid) == self.n:

@@ -146,16 +146,16 @@ def test_sparse_sum_of_squares_on_the_scaled_engagement():
     assert info["fallback"] is False
 
 
-def test_sparse_sum_of_squares_grows_k_and_falls_back():
-    # every UAV far on one side: its nearest slots are the same few, so k = 1 has no
-    # full matching and must grow
+def test_sparse_sum_of_squares_completes_the_graph_and_falls_back():
+    # every UAV far on one side: its nearest slots are the same few, so the k = 1 graph has
+    # no full matching; the completion pairs make one, the certificate the optimum
     q = np.column_stack([np.arange(8) * 4.0, np.zeros(8), np.zeros(8)])
     p = np.column_stack([np.full(8, -500.0), np.arange(8) * 0.5, np.zeros(8)])
     info = {}
     a = min_sum_squares_assignment_sparse(p, q, k=1, info=info)
     assert _sos(p, q, a) == pytest.approx(_sos(p, q, min_sum_squares_assignment(p, q)),
                                           rel=1e-12)
-    assert info["k"] > 1 or info["fallback"]
+    assert info["fallback"] is False and info["gap"] <= 1e-9 * info["cost"]
     info = {}
     a = min_sum_squares_assignment_sparse(p[:3], q[:3], k=4, info=info)  # k >= n: dense
     assert info["fallback"] == "k reached n"
@@ -219,3 +219,116 @@ def test_method_is_checked():
     with pytest.raises(ValueError, match="method"):
         rest_makespan_for(sc, p, hex_layout(sc, 5).slots_world, method="fast")
     assert math.isfinite(rest_makespan_for(sc, p, hex_layout(sc, 5).slots_world).time_s)
+
+
+# ------------------------------------- certified lower bound, budgets, swap optimality
+def _dense_bottleneck_distance(p, q):
+    _, value = bottleneck_assignment(cdist(p, q))
+    return value
+
+
+@pytest.mark.parametrize("n,m,seed", [(6, 6, 0), (7, 9, 1), (40, 40, 2), (60, 75, 3)])
+def test_distance_lower_bound_never_exceeds_the_bottleneck(n, m, seed):
+    from planner.assign import bottleneck_distance_lower_bound
+
+    rng = np.random.default_rng(seed)
+    p = rng.uniform(-50, 50, (n, 3)) * [3.0, 1.0, 1.0]  # a box wider than the slots
+    q = rng.uniform(0, 20, (m, 3)) + [60.0, 0.0, 0.0]
+    exact = _dense_bottleneck_distance(p, q)
+    bound, nearest = bottleneck_distance_lower_bound(p, q, directions=128)
+    assert bound <= exact
+    np.testing.assert_allclose(nearest, cdist(p, q).min(axis=1), rtol=1e-12)
+    assert bound >= nearest.max() - 1e-6  # at least the nearest-slot bound
+    if m == n:
+        assert bound >= cdist(p, q).min(axis=0).max() - 1e-6  # every slot is filled
+
+
+def test_half_space_bound_is_hall_on_a_line():
+    from planner.assign import bottleneck_distance_lower_bound
+
+    # three UAVs at 0, one slot near them and two far along +x: each UAV's nearest slot is
+    # 1 m away, but two of the three must go 10 m or more (Hall on a half-space)
+    p = np.array([[0.0, 0, 0], [0, 0.5, 0], [0, -0.5, 0]])
+    q = np.array([[1.0, 0, 0], [10.0, 0, 0], [11.0, 0, 0]])
+    exact = _dense_bottleneck_distance(p, q)
+    bound, nearest = bottleneck_distance_lower_bound(p, q, directions=256)
+    assert nearest.max() < 1.2
+    assert 9.0 < bound <= exact
+
+
+def _rest_dyn(sc):
+    return {"dt": sc.dt, "v_max": sc.v_max, "a_max": sc.a_max, "arrive_tol": sc.arrive_tolerance}
+
+
+@pytest.mark.parametrize("n,seed", [(120, 0), (200, 1)])
+def test_sparse_makespan_budget_gives_a_labelled_lower_bound(n, seed):
+    from planner.bounds.makespan import rest_makespan
+
+    sc = Scenario.scaled(n)
+    p = sample_starts(sc, n, seed, 1)[0]
+    q = hex_layout(sc, n).slots_world
+    dense = rest_makespan(p, q, method="dense", **_rest_dyn(sc))
+    assert dense.exact and dense.method == "dense"
+    lower = rest_makespan(p, q, method="sparse", max_work=0, **_rest_dyn(sc))
+    assert not lower.exact and lower.method == "lower bound" and lower.assignment is None
+    assert lower.steps <= dense.steps
+    f = _steps_fn(sc)
+    np.testing.assert_array_equal(np.round(lower.times_s / sc.dt).astype(int),
+                                  f(cdist(p, q).min(axis=1)))
+    assert lower.to_dict()["exact"] is False and lower.to_dict()["assignment"] is None
+    full = rest_makespan(p, q, method="sparse", max_work=None, **_rest_dyn(sc))
+    assert full.exact and full.method == "sparse" and full.steps == dense.steps
+
+
+def test_makespan_max_work_is_checked():
+    from planner.bounds.makespan import rest_makespan
+
+    sc = Scenario()
+    p = sample_starts(sc, 5, 0, 1)[0]
+    with pytest.raises(ValueError, match="max_work"):
+        rest_makespan(p, hex_layout(sc, 5).slots_world, max_work=-1, **_rest_dyn(sc))
+
+
+def test_swap_violation_against_a_loop():
+    from planner.assign import swap_violation
+
+    rng = np.random.default_rng(5)
+    s = rng.uniform(-30, 30, (40, 3))
+    g = rng.uniform(0, 10, (40, 3))
+    by_loop = max([0.0] + [-float(np.dot(s[i] - s[j], g[i] - g[j]))
+                           for i in range(40) for j in range(40)])
+    assert swap_violation(s, g, chunk=7) == pytest.approx(by_loop, rel=1e-12)
+    assert by_loop > 0  # random goals: some swap helps
+    a = min_sum_squares_assignment(s, g)
+    assert swap_violation(s, g[a]) <= 1e-9  # the optimum: CAPT's condition
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_sparse_sum_of_squares_certified_at_400(seed):
+    from planner.assign import swap_violation
+
+    rng = np.random.default_rng(10 + seed)
+    p = rng.uniform(-200, 200, (400, 3))
+    q = rng.uniform(0, 60, (400, 3))
+    info = {}
+    a = min_sum_squares_assignment_sparse(p, q, info=info)
+    b = min_sum_squares_assignment(p, q, method="dense")
+    assert info["fallback"] is False
+    assert 0.0 <= info["gap"] <= 1e-9 * info["cost"]
+    assert _sos(p, q, a) == pytest.approx(_sos(p, q, b), rel=1e-11)
+    assert _sos(p, q, a) - _sos(p, q, b) <= info["gap"] + 1e-6  # the certificate holds
+    assert swap_violation(p, q[a]) <= info["gap"] / 2 + 1e-6
+    np.testing.assert_array_equal(min_sum_squares_assignment(p, q, method="sparse"), a)
+
+
+def test_sparse_sum_of_squares_with_spare_slots_equals_dense():
+    # m > n: certified or, when the auction gives up, the dense fallback; optimal either way
+    rng = np.random.default_rng(21)
+    p = rng.uniform(-200, 200, (300, 3))
+    q = rng.uniform(0, 60, (330, 3))
+    info = {}
+    a = min_sum_squares_assignment_sparse(p, q, info=info)
+    assert len(np.unique(a)) == 300 and a.max() < 330
+    assert _sos(p, q, a) == pytest.approx(_sos(p, q, min_sum_squares_assignment(p, q)),
+                                          rel=1e-11)
+    assert info["fallback"] is False or isinstance(info["fallback"], str)

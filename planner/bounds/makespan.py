@@ -45,6 +45,7 @@ __all__ = [
     "makespan_min_for",
     "rest_makespan",
     "rest_makespan_for",
+    "SPARSE_MAX_WORK",
 ]
 
 #: Clarabel settings for the reachability SOCP, passed per call (Clarabel's defaults, made
@@ -348,14 +349,27 @@ class MakespanBound:
     kind : str
         ``"rest"`` (at rest on the slots, :func:`rest_makespan`) or ``"arrival"`` (within
         ``arrive_tol`` at any speed, :func:`makespan_min`).
+    exact : bool
+        ``True``: ``steps`` is the bottleneck value itself. ``False``: ``steps`` is a
+        *certified lower bound* on it (still a valid makespan bound, possibly below the
+        bottleneck): the sparse path of :func:`rest_makespan` when its work budget did not
+        suffice to settle the exact value. Then ``assignment`` is ``None`` and ``times_s``
+        holds each UAV's time to its nearest slot (a per-UAV lower bound; its maximum may be
+        below ``time_s``).
+    method : str
+        How the value was obtained: ``"dense"`` (the ``(n, m)`` matrix), ``"sparse"`` (exact,
+        k-d tree candidate graph), ``"lower bound"`` (nearest-slot and half-space Hall
+        bounds only).
     """
 
     time_s: float
     steps: int
-    assignment: np.ndarray
+    assignment: np.ndarray | None
     times_s: np.ndarray
     pair_steps: np.ndarray
     kind: str = "arrival"
+    exact: bool = True
+    method: str = "dense"
 
     def __post_init__(self) -> None:
         for name in ("assignment", "times_s", "pair_steps"):
@@ -365,7 +379,9 @@ class MakespanBound:
     def to_dict(self) -> dict:
         """JSON-ready (the pair matrix omitted: it is ``n x m``)."""
         return {"time_s": self.time_s, "steps": self.steps, "kind": self.kind,
-                "assignment": self.assignment.tolist(), "times_s": self.times_s.tolist()}
+                "exact": self.exact, "method": self.method,
+                "assignment": None if self.assignment is None else self.assignment.tolist(),
+                "times_s": self.times_s.tolist()}
 
 
 def makespan_min(starts, slots, *, dt: float, v_max: float, a_max: float, arrive_tol: float,
@@ -460,8 +476,18 @@ def _points(name: str, value, rows: int | None = None) -> np.ndarray:
     return arr
 
 
+#: Work budget of the exact sparse bottleneck of :func:`rest_makespan`: UAV-slot pairs handed
+#: to Hopcroft--Karp, summed over its runs (a count, so the result never depends on the
+#: machine's speed). Above it the certified lower bound is returned (``exact=False``).
+SPARSE_MAX_WORK = 1_000_000
+#: Half-space directions (per sign) of the sparse path's lower bound.
+LOWER_BOUND_DIRECTIONS = 64
+
+
 def rest_makespan(starts, slots, *, dt: float, v_max: float, a_max: float,
-                  arrive_tol: float, method: str = "auto") -> MakespanBound:
+                  arrive_tol: float, method: str = "auto",
+                  max_work: int | None = SPARSE_MAX_WORK,
+                  directions: int = LOWER_BOUND_DIRECTIONS) -> MakespanBound:
     """Lower bound on the time until ``n`` UAVs, at rest at ``starts``, all hover at rest on
     distinct slots of ``m >= n`` (the full barrier).
 
@@ -487,34 +513,58 @@ def rest_makespan(starts, slots, *, dt: float, v_max: float, a_max: float,
     the bottleneck-optimal assignments it returns one of least total steps over the listed
     pairs (the dense path: over all pairs), and ``pair_steps`` is ``None``.
 
+    The search starts at a **certified lower bound**: the steps of the distance bound of
+    :func:`planner.assign.bottleneck_distance_lower_bound` (each UAV's nearest slot, each
+    slot's nearest UAV when ``m == n``, Hall's condition on half-spaces), valid because the
+    steps are nondecreasing in the distance (``min_a max_i f(d) = f(min_a max_i d)``). When
+    that level already has a full matching on the listed pairs, the bound *is* the value
+    and little work is needed. When the work (pairs handed to Hopcroft--Karp, summed) would
+    pass ``max_work``, the result is that lower bound, labelled ``exact=False``,
+    ``method="lower bound"``, ``assignment=None``: still a valid makespan bound, possibly
+    below the bottleneck. ``max_work=None`` always computes the exact value.
+
     Parameters
     ----------
     starts : (n, 3) array_like of float, m
     slots : (m, 3) array_like of float, m, ``m >= n``
     dt, v_max, a_max, arrive_tol : float, > 0 -- s, m/s, m/s^2, m
     method : ``"auto"`` (default), ``"dense"`` or ``"sparse"``
+    max_work : int >= 0 or None -- work budget of the sparse path (:data:`SPARSE_MAX_WORK`)
+    directions : int >= 0 -- half-space directions of the sparse path's lower bound
 
     Returns
     -------
-    MakespanBound with ``kind = "rest"``
+    MakespanBound with ``kind = "rest"``; ``exact`` says whether ``steps`` is the
+    bottleneck value or a certified lower bound on it
     """
-    from planner.assign import LevelGraph, _use_sparse
+    from planner.assign import (LevelGraph, WorkBudgetExceeded, _use_sparse,
+                                bottleneck_distance_lower_bound)
 
     _check_dynamics(dt, v_max, a_max, arrive_tol)
     p = _points("starts", starts)
     q = _points("slots", slots, rows=p.shape[0])
+    if max_work is not None and (isinstance(max_work, bool) or int(max_work) != max_work
+                                 or max_work < 0):
+        raise ValueError(f"max_work must be an integer >= 0 or None, got {max_work!r}")
     if _use_sparse(method, p.shape[0], q.shape[0]):
         def cost(d):
-            return rest_to_rest_steps(d, dt=dt, v_max=v_max, a_max=a_max,
-                                      arrive_tol=arrive_tol)
+            return np.asarray(rest_to_rest_steps(d, dt=dt, v_max=v_max, a_max=a_max,
+                                                 arrive_tol=arrive_tol), dtype=np.int64)
 
-        assignment, value = LevelGraph(p, q, cost).bottleneck()
-        per_uav = np.asarray(cost(np.linalg.norm(p - q[assignment], axis=1)), dtype=np.int64)
+        reach, nearest = bottleneck_distance_lower_bound(p, q, directions=directions)
+        lower = int(cost(np.array([reach]))[0])
+        try:
+            assignment, value = LevelGraph(p, q, cost, max_work=max_work).bottleneck(lower)
+        except WorkBudgetExceeded:
+            return MakespanBound(time_s=float(lower) * dt, steps=lower, assignment=None,
+                                 times_s=cost(nearest).astype(float) * dt, pair_steps=None,
+                                 kind="rest", exact=False, method="lower bound")
+        per_uav = cost(np.linalg.norm(p - q[assignment], axis=1))
         if int(per_uav.max()) != value:  # pragma: no cover - the graph holds only exact steps
             raise RuntimeError(f"sparse bottleneck inconsistent: {per_uav.max()} != {value}")
         return MakespanBound(time_s=float(value) * dt, steps=int(value),
                              assignment=assignment, times_s=per_uav.astype(float) * dt,
-                             pair_steps=None, kind="rest")
+                             pair_steps=None, kind="rest", method="sparse")
     dist = np.linalg.norm(p[:, None, :] - q[None, :, :], axis=2)
     steps = np.asarray(rest_to_rest_steps(dist, dt=dt, v_max=v_max, a_max=a_max,
                                           arrive_tol=arrive_tol), dtype=np.int64)
@@ -524,9 +574,10 @@ def rest_makespan(starts, slots, *, dt: float, v_max: float, a_max: float,
                          times_s=per_uav.astype(float) * dt, pair_steps=steps, kind="rest")
 
 
-def rest_makespan_for(scenario, starts, slots, *, method: str = "auto") -> MakespanBound:
+def rest_makespan_for(scenario, starts, slots, *, method: str = "auto",
+                      max_work: int | None = SPARSE_MAX_WORK) -> MakespanBound:
     """:func:`rest_makespan` with the limits of a :class:`planner.model.scenario.Scenario`
     (``dt``, ``v_max``, ``a_max``, ``arrive_tolerance``)."""
     return rest_makespan(starts, slots, dt=scenario.dt, v_max=scenario.v_max,
                          a_max=scenario.a_max, arrive_tol=scenario.arrive_tolerance,
-                         method=method)
+                         method=method, max_work=max_work)
