@@ -648,55 +648,20 @@ def _map_chunks(fn: Callable, tasks: list, *, scheduler=None, workers: int | Non
     complete. No scheduler and at most one worker: in this process, in order. Otherwise
     :func:`analysis.experiment.runner.map_chunks` (``scheduler`` ``"local"``: a Dask
     LocalCluster, ``"tcp://HOST:PORT"``: an existing cluster, ``None``: a process pool of
-    ``workers``), or :func:`_pool_map` where the runner has no Dask scheduler."""
+    ``workers``)."""
     if scheduler is None and (workers or 1) == 1:
         for i, task in enumerate(tasks):
             on_result(i, fn(task))
         return
-    try:
-        from analysis.experiment.runner import map_chunks
-    except ImportError:  # a runner without the Dask scheduler of issue 12 item 1
-        map_chunks = _pool_map
+    from analysis.experiment.runner import map_chunks
+
     map_chunks(fn, tasks, scheduler=scheduler, workers=workers, on_result=on_result)
 
 
-def _pool_map(fn: Callable, tasks: list, *, scheduler=None, workers: int | None = None,
-              on_result: Callable) -> None:
-    """Stand-in of the runner's ``map_chunks``: ``"local"`` or ``None`` on a process pool of
-    this machine (:func:`analysis.experiment.runner.worker_pool`), ``"tcp://..."`` on a
-    ``dask.distributed`` client of that cluster."""
-    if scheduler is None or scheduler == "local":
-        from concurrent.futures import as_completed
-
-        from analysis.experiment.runner import default_workers, worker_pool
-
-        with worker_pool(min(workers or default_workers(), len(tasks))) as pool:
-            futures = {pool.submit(fn, t): i for i, t in enumerate(tasks)}
-            for fut in as_completed(futures):
-                on_result(futures[fut], fut.result())
-        return
-    from dask.distributed import Client
-    from dask.distributed import as_completed as dask_completed
-
-    with Client(str(scheduler)) as client:
-        futures = {client.submit(fn, t, pure=False): i for i, t in enumerate(tasks)}
-        for fut in dask_completed(list(futures)):
-            on_result(futures[fut], fut.result())
-
-
 def _add_scheduler_options(parser) -> None:
-    """``--scheduler`` and ``--dask-workers``, as every sweep CLI has them
-    (:func:`analysis.experiment.scheduler.add_scheduler_options`)."""
-    try:
-        from analysis.experiment.scheduler import add_scheduler_options
-    except ImportError:  # pragma: no cover - a tree without the Dask scheduler
-        parser.add_argument("--scheduler", default=None, metavar="local|tcp://HOST:PORT",
-                            help="'local' (worker processes of this machine) or "
-                                 "tcp://HOST:PORT (a dask.distributed cluster); default: "
-                                 "one process")
-        parser.add_argument("--dask-workers", type=positive_int, default=None, metavar="K",
-                            help="worker processes of --scheduler local")
-        return
+    """``--scheduler`` and ``--dask-workers``, as every sweep CLI has them."""
+    from analysis.experiment.scheduler import add_scheduler_options
+
     add_scheduler_options(parser)
 
 
