@@ -102,8 +102,10 @@ _BARRIER = (
 _NOTES = """\
 How each column is measured (docs/model.md §6, state at t_arrive, the threat reaching the plane):
 - Time: ours = wall time per trial of the whole simulation, measured as the wall time of a
-  vectorised batch of up to 50 trials divided by its size (Python/NumPy, batches spread over
-  {workers}), plus the per-trial slot assignment of the planned rows; the
+  vectorised batch of up to 50 trials divided by its size (Python/NumPy; the hybrid rows fly
+  the compiled numba kernel, and the first hybrid batch of each worker includes numba's
+  import, about 1 s; batches spread over {workers}), plus the per-trial slot assignment of
+  the planned rows; the
   one-off layout solve of a planned row is not included (see results `layout_s`). The paper's
   is MATLAB CPU time per trial (AMD R7-4700U): only the trend across N is comparable.
 - Area: union of the R_s = 2 m disks of the *deployed* UAVs (hovering within delta_plane of

@@ -294,6 +294,8 @@ def run(scenario: Scenario, n: int, rngs: list[np.random.Generator], *,
     check_run(batch, n, steps_total, record=record, force=True,  # memory only: a CLI caps work
               trials_option="len(rngs) =", n_option="n =", sparse=sparse)
 
+    if fly_compiled:
+        compiled.warm_up()  # numba's import and the kernel's load stay out of wall_s
     wall0, cpu0 = time.perf_counter(), time.process_time()
     if starts is None:
         pos = np.stack([scenario.sample_starts(n, g) for g in rngs])

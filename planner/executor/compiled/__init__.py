@@ -28,10 +28,27 @@ from planner.executor.audit import KinematicTally
 from planner.executor.safety import SafetyTally
 from planner.executor.state import SwarmState
 
-__all__ = ["KERNELS", "fly_hybrid", "step_hybrid", "unsupported"]
+__all__ = ["KERNELS", "fly_hybrid", "step_hybrid", "unsupported", "warm_up"]
 
 #: The values of ``run(kernel=...)``.
 KERNELS = ("auto", "numpy", "numba")
+
+
+_warm = False
+
+
+def warm_up() -> None:
+    """Import numba and load (or, the first time on a machine, compile) the kernel once per
+    process, on a two-UAV one-step run, so that no run's ``wall_s`` includes it."""
+    global _warm
+    if _warm:
+        return
+    _warm = True
+    from planner.executor.engine import run
+    from planner.model.scenario import Scenario
+
+    sc = Scenario()
+    run(sc, 2, [np.random.default_rng(0)], horizon_s=sc.dt, kernel="numba")
 
 
 def unsupported(bound, *, slots, reference, sparse: bool) -> str | None:
