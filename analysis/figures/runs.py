@@ -211,7 +211,7 @@ def plot_figure10(ours, paper, path, *, labels=None) -> Path:
     panels = [
         ("defense_area_m2", "area_m2", "(a) defense area", "area [m²]", lambda v: v, False),
         ("time_s", "time_s", ("(b) computation time per trial (log)\n"
-                              "ours: share of a vectorised batch (Python); paper: MATLAB"),
+                              "ours: share of a vectorised batch (Python; the hybrid compiled); paper: MATLAB"),
          "time per trial [s]", lambda v: v, True),
         ("violations", "violations", "(c) safety-distance violations", "log10(violations + 1)",
          lambda v: np.log10(np.asarray(v, float) + 1.0), False),
