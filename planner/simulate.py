@@ -293,7 +293,8 @@ def _simulate_loss(args, scenario, n: int, seed: int, algorithm) -> int:
            "loss": args.lose, "sigma": args.sigma, "scenario": scenario.to_dict(),
            "metrics": {k: trial_stats(v) for k, v in per.items()},
            "replan_s_per_trial": float(replan_s.mean()), "wall_s_per_trial": wall / args.trials}
-    emit(args.json, doc, lambda: format_table(doc))
+    emit(args.json, doc, lambda: format_table(doc) + f"\nre-plan (new barrier and "
+         f"assignment) per trial: {doc['replan_s_per_trial'] * 1e3:.1f} ms")
     return 0
 
 
