@@ -251,3 +251,12 @@ def test_help_loads_no_heavy_module():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout.strip()
     assert out == "0 []"
+
+
+def test_one_uav_is_refused_before_any_work(tmp_path, capsys):
+    """The closest-pair output needs a pair: --n 1 is a one-line error naming --n, and
+    nothing is computed or stored."""
+    assert sens.main(["--n", "1", "--samples", "2", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--n" in err[0]
+    assert not (tmp_path / "o" / "parts").exists()
