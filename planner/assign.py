@@ -38,6 +38,7 @@ __all__ = [
     "bottleneck_distance_lower_bound",
     "check_assignment",
     "min_sum_squares_assignment",
+    "min_sum_squares_assignment_multiscale",
     "min_sum_squares_assignment_sparse",
     "swap_violation",
 ]
@@ -114,14 +115,17 @@ def min_sum_squares_assignment(starts, slots, *, method: str = "dense") -> np.nd
         UAV positions.
     slots : (m, d) array_like of float, m, with ``m >= n``
         Slot positions; ``m - n`` slots stay empty.
-    method : ``"dense"`` (default), ``"sparse"`` or ``"auto"``
+    method : ``"dense"`` (default), ``"sparse"``, ``"multiscale"`` or ``"auto"``
         ``"dense"``: ``linear_sum_assignment`` on the ``(n, m)`` matrix. ``"sparse"``:
         :func:`min_sum_squares_assignment_sparse` (certified optimal to within
-        :data:`SPARSE_GAP_REL` of the cost, else the dense solver). ``"auto"``: sparse above
-        :data:`DENSE_MAX_PAIRS` pairs ``n m``. The default stays dense: on the scaled
-        engagement the sparse solver is not yet faster (measured: 0.8 s against 0.4 s at
-        n = 1000, about 85 s against 16 s at n = 3000, where its candidate graph needs
-        ``k = 512`` before it has a full matching).
+        :data:`SPARSE_GAP_REL` of the cost, else the dense solver). ``"multiscale"``:
+        :func:`min_sum_squares_assignment_multiscale` (the same certificate; coarse-to-fine
+        prices). ``"auto"``: multiscale when ``n == m >=`` :data:`MULTISCALE_FROM_N`, else
+        sparse above :data:`DENSE_MAX_PAIRS` pairs ``n m``, else dense. Measured on the
+        scaled engagement (hex slots, starts of seed 0, one core): dense 8 s and multiscale
+        0.7 s at n = 3000; dense about 300 s and multiscale about 5 s at n = 10 000 (no
+        ``(n, m)`` matrix). The plain sparse solver is not faster than dense there (85 s
+        against 16 s at n = 3000 once measured: its k-nearest graph needs ``k = 512``).
 
     Returns
     -------
@@ -135,7 +139,10 @@ def min_sum_squares_assignment(starts, slots, *, method: str = "dense") -> np.nd
                          f"and {q.shape[1]}")
     if q.shape[0] < p.shape[0]:
         raise ValueError(f"slots ({q.shape[0]}) must number at least the UAVs ({p.shape[0]})")
-    if _use_sparse(method, p.shape[0], q.shape[0]):
+    n, m = p.shape[0], q.shape[0]
+    if method == "multiscale" or (method == "auto" and n == m >= MULTISCALE_FROM_N):
+        return min_sum_squares_assignment_multiscale(p, q)
+    if _use_sparse(method, n, m):
         return min_sum_squares_assignment_sparse(p, q)
     rows, cols = linear_sum_assignment(cdist(p, q, "sqeuclidean"))
     out = np.empty(p.shape[0], dtype=np.int64)
@@ -201,7 +208,9 @@ def bottleneck_assignment(cost) -> tuple[np.ndarray, float]:
 #: at n = 1000, sparse 46 s at n = 3000 (the certificate then lists ~1e6 pairs), so the
 #: sparse path is the memory-safe one, not yet the fast one. Dense ``linear_sum_assignment``
 #: takes 0.36 s at n = 1000, 16 s at 3000, 239 s at 10 000 (0.9 GB); the sparse
-#: sum-of-squares solver (:func:`min_sum_squares_assignment_sparse`) is called explicitly.
+#: sum-of-squares solver (:func:`min_sum_squares_assignment_sparse`) is called explicitly,
+#: and ``"auto"`` of :func:`min_sum_squares_assignment` prefers the multiscale one
+#: (:data:`MULTISCALE_FROM_N`).
 DENSE_MAX_PAIRS = 25_000_000
 #: Nearest slots per UAV in the first candidate graph (doubled while it has no full matching).
 SPARSE_K = 16
@@ -363,10 +372,18 @@ def _sos_sparse(p: np.ndarray, q: np.ndarray, k: int, info: dict):
     extra_r, extra_c = _complete_matching(rows, cols, src, q)
     rows, cols = np.concatenate([rows, extra_r]), np.concatenate([cols, extra_c])
     info["k"] = k
-    price = np.zeros(m)
+    return _certified_auction(p, q, rows, cols, np.zeros(m), None, info)
+
+
+def _certified_auction(p: np.ndarray, q: np.ndarray, rows: np.ndarray, cols: np.ndarray,
+                       price: np.ndarray, eps: float | None, info: dict):
+    """The auction on the candidate pairs ``(rows, cols)`` from the slot prices ``price``
+    (updated in place) and, when given, the first ``eps``, then the duality certificate,
+    growing the graph until it certifies or fails: ``(assignment, prices)`` or the reason
+    (str) to fall back to the dense solver (:func:`min_sum_squares_assignment_sparse`)."""
+    n, m = len(p), len(q)
     auction = _auction_kernel()
     extra = min(4, m)
-    eps = None
     while True:
         info["rounds"] += 1
         key = np.unique(rows * m + cols)
@@ -388,9 +405,8 @@ def _sos_sparse(p: np.ndarray, q: np.ndarray, k: int, info: dict):
         empty = np.ones(m, bool)
         empty[assignment] = False
         w[empty] = 0.0  # an empty slot's price only lowers the dual bound; u is recomputed
-        lifted = cKDTree(np.column_stack([q, np.sqrt(w)]))
-        d, jj = _knn(lifted, np.column_stack([p, np.zeros(n)]), extra, m)
-        u = d[:, 0] ** 2
+        vals, jj = _lifted_min(q, w, p, extra)
+        u = vals[:, 0]
         mine = np.sum((p - q[assignment]) ** 2, axis=1)
         primal = float(np.sum(mine))
         reduced = mine + w[assignment] - u
@@ -409,6 +425,187 @@ def _sos_sparse(p: np.ndarray, q: np.ndarray, k: int, info: dict):
         cols = np.concatenate([cols, add % m])
         # resume from the prices, scaling from the largest violation the new pairs fix
         eps = max(float(reduced[bad_rows].max()) / 4.0, eps_final)
+
+
+#: Multiscale solver (:func:`min_sum_squares_assignment_multiscale`): UAVs per level at most
+#: this at the coarsest level (solved on the complete graph), each level ``MULTISCALE_RATIO``
+#: times the next coarser one, and candidate slots per UAV (and UAVs per slot) by reduced cost.
+MULTISCALE_COARSEST = 400
+MULTISCALE_RATIO = 4
+MULTISCALE_K = 8
+#: First ``eps`` of each finer level's auction, in units of the mean cost of each UAV's best
+#: pair over the level's size (measured on the scaled engagement at n = 10 000: 30, 100 and
+#: 1000 give 17, 11 and 12 million bids; 100 is the fastest).
+MULTISCALE_EPS0 = 100.0
+#: ``method="auto"`` of :func:`min_sum_squares_assignment` runs the multiscale solver from
+#: this many UAVs (with as many slots); below it the dense solver, so every existing result
+#: below it is bit-identical.
+MULTISCALE_FROM_N = 2000
+
+
+def _coplanar_coords(p: np.ndarray, q: np.ndarray):
+    """In-plane coordinates ``(p', q')`` when the slots lie on one hyperplane (to ``1e-9``
+    of the coordinates' scale), else ``(p, q)``: ``|p - q|^2 = |p_perp|^2 + |p' - q'|^2``
+    then, so the assignment is that of the projections (the final certificate is computed on
+    the original points, so the projection only speeds the search)."""
+    d = q.shape[1]
+    if d < 2 or len(q) <= d:
+        return p, q
+    c = q.mean(axis=0)
+    _, _, vt = np.linalg.svd(q - c, full_matrices=False)
+    scale = max(float(np.abs(p).max()), float(np.abs(q).max()), 1.0)
+    if float(np.max(np.abs((q - c) @ vt[-1]))) > 1e-9 * scale:
+        return p, q
+    basis = vt[:-1].T
+    return (p - c) @ basis, (q - c) @ basis
+
+
+def _lifted_min(a: np.ndarray, lift: np.ndarray, b: np.ndarray, k: int):
+    """``(values, idx)`` ``(len(b), k)``: for each point of ``b`` the ``k`` least ``|a_i -
+    b|^2 + lift_i`` (``lift >= 0``), ascending, and their ``i``, by one k-d tree query one
+    dimension up.
+
+    ``|a_i - b|^2 + lift_i = |b|^2 - 2 a_i . b + psi_i`` with ``psi_i = |a_i|^2 + lift_i``.
+    When a quadratic ``psi ~ a^T H a + g . a`` with ``H = B^T B`` positive definite fits,
+    that is ``|b|^2 - |r|^2 + |B a_i - r|^2 + (psi_i - a_i^T H a_i - g . a_i)`` with ``r =
+    B^-T (b - g / 2)``: the same order over ``i`` for each ``b``, and a nearly flat lift,
+    where the k-d tree prunes well (a lift that grows like ``|a|^2`` makes every query far
+    from the lifted points). The ``k`` values are then recomputed from the definition."""
+    n, d = a.shape
+    k = min(int(k), n)
+    lift = np.maximum(lift, 0.0)
+    ta, tb, tl = a, b, lift
+    if n > 4 * (d + 1) ** 2:
+        psi = np.sum(a * a, axis=1) + lift
+        c0 = a.mean(axis=0)
+        x = a - c0
+        iu = np.triu_indices(d)
+        feats = np.column_stack([(x[:, :, None] * x[:, None, :])[:, iu[0], iu[1]], x,
+                                 np.ones(n)])
+        coef = np.linalg.lstsq(feats, psi, rcond=None)[0]
+        h = np.zeros((d, d))
+        h[iu] = coef[:len(iu[0])]
+        h = (h + h.T) / 2.0  # off-diagonal coefficients counted once, diagonal twice
+        g = coef[len(iu[0]):len(iu[0]) + d]
+        lam = np.linalg.eigvalsh(h)
+        if lam.min() > 1e-6 * max(lam.max(), 1e-300):
+            bm = np.linalg.cholesky(h).T  # h = bm^T bm
+            rest = psi - np.einsum("ni,ij,nj->n", x, h, x) - x @ g
+            tl = rest - rest.min()
+            ta = x @ bm.T
+            tb = np.linalg.solve(bm.T, (b - g / 2.0).T).T
+    tree = cKDTree(np.column_stack([ta, np.sqrt(tl)]))
+    _, i = _knn(tree, np.column_stack([tb, np.zeros(len(b))]), k, n)
+    vals = np.sum((a[i] - b[:, None, :]) ** 2, axis=2) + lift[i]
+    order = np.argsort(vals, axis=1, kind="stable")
+    return np.take_along_axis(vals, order, 1), np.take_along_axis(i, order, 1)
+
+
+def min_sum_squares_assignment_multiscale(starts, slots, *, k: int = MULTISCALE_K,
+                                          coarsest: int = MULTISCALE_COARSEST,
+                                          info: dict | None = None) -> np.ndarray:
+    """:func:`min_sum_squares_assignment` for ``n == m`` by a coarse-to-fine auction, with
+    the certificate of :func:`min_sum_squares_assignment_sparse` (optimal to within
+    :data:`SPARSE_GAP_REL` of the cost, else the dense solver runs).
+
+    1. Nested random subsamples of the UAVs and of the slots (prefixes of one seeded
+       permutation each), sizes ``n, n / r, n / r^2, ...`` down to
+       ``coarsest`` (``r`` = :data:`MULTISCALE_RATIO`); when the slots are
+       coplanar the search runs on the in-plane projections (:func:`_coplanar_coords`).
+    2. The coarsest level is solved on its complete graph by the certified auction. Each finer
+       level starts from the coarser level's slot prices ``w_c`` through two c-transforms
+       (each one lifted k-d tree query): ``u_i = min_j (c_ij + w_c,j)`` over the coarse
+       slots, then ``w_j = max_i (u_i - c_ij)`` over the level's UAVs -- a feasible dual of
+       the level, tight at every UAV's and every slot's best pair. Its candidate graph is
+       each UAV's ``k`` slots of least reduced cost ``c_ij + w_j - u_i`` and each slot's ``k``
+       UAVs of least reduced cost; the auction resumes from ``w`` with a small first
+       ``eps``, and the certificate grows the graph where pairs are missing.
+    3. The finest level's prices are certified again on the original points (every pair,
+       one lifted k-d tree query); accepted when the gap is within :data:`SPARSE_GAP_REL`.
+
+    ``info`` receives what :func:`min_sum_squares_assignment_sparse` reports plus
+    ``sizes`` (UAVs per level), ``completed`` (pairs added for a full matching) and ``dual``
+    (the certified lower bound ``D`` on every assignment's cost, m^2). Spare slots (``m >
+    n``) go to :func:`min_sum_squares_assignment_sparse`.
+    """
+    p = _points("starts", starts)
+    q = _points("slots", slots)
+    if p.shape[1] != q.shape[1]:
+        raise ValueError(f"starts and slots must have the same dimension, got {p.shape[1]} "
+                         f"and {q.shape[1]}")
+    n, m = len(p), len(q)
+    if m < n:
+        raise ValueError(f"slots ({m}) must number at least the UAVs ({n})")
+    if isinstance(k, bool) or int(k) != k or k < 1:
+        raise ValueError(f"k must be an integer >= 1, got {k!r}")
+    if isinstance(coarsest, bool) or int(coarsest) != coarsest or coarsest < 1:
+        raise ValueError(f"coarsest must be an integer >= 1, got {coarsest!r}")
+    info = {} if info is None else info
+    info.update(fallback=False, rounds=0, gap=0.0, bids=0, levels=0)
+    if m != n:  # spare slots: the prices of empty ones must stay least; not handled here
+        return min_sum_squares_assignment_sparse(p, q, info=info)
+    out = _sos_multiscale(p, q, int(k), int(coarsest), info)
+    if isinstance(out, str):
+        info.update(fallback=out, edges=n * m)
+        return min_sum_squares_assignment(p, q, method="dense")
+    return out
+
+
+def _sos_multiscale(p: np.ndarray, q: np.ndarray, k: int, coarsest: int, info: dict):
+    """The assignment (``n == m``) certified on the original points, or the reason (str) to
+    fall back to the dense solver (:func:`min_sum_squares_assignment_multiscale`)."""
+    n = len(p)
+    p2, q2 = _coplanar_coords(p, q)
+    rng = np.random.default_rng(20261215)
+    perm_p, perm_q = rng.permutation(n), rng.permutation(n)
+    sizes = [n]
+    while sizes[-1] > coarsest:
+        sizes.append(max(sizes[-1] // MULTISCALE_RATIO, 1))
+    sizes.reverse()
+    info["sizes"] = sizes
+    qc = wc = None
+    out = None
+    for s in sizes:
+        info["levels"] += 1
+        ps, qs = p2[perm_p[:s]], q2[perm_q[:s]]
+        if wc is None:
+            rows = np.repeat(np.arange(s), s)
+            cols = np.tile(np.arange(s), s)
+            out = _certified_auction(ps, qs, rows, cols, np.zeros(s), None, info)
+        else:
+            u = _lifted_min(qc, wc, ps, 1)[0][:, 0]
+            top = float(u.max())
+            v, _ = _lifted_min(ps, top - u, qs, 1)
+            w = top - v[:, 0]
+            w -= w.min()
+            kk = min(k, s)
+            _, j = _lifted_min(qs, w, ps, kk)
+            _, i = _lifted_min(ps, float(u.max()) - u, qs, kk)
+            rows = np.concatenate([np.repeat(np.arange(s), kk), i.ravel()])
+            cols = np.concatenate([j.ravel(), np.repeat(np.arange(s), kk)])
+            extra_r, extra_c = _complete_matching(rows, cols, ps, qs)
+            info["completed"] = info.get("completed", 0) + len(extra_r)
+            rows, cols = np.concatenate([rows, extra_r]), np.concatenate([cols, extra_c])
+            best = np.sum((ps - qs[j[:, 0]]) ** 2, axis=1)  # each UAV's best pair's cost
+            eps0 = MULTISCALE_EPS0 * float(np.mean(best)) / s
+            out = _certified_auction(ps, qs, rows, cols, w, eps0, info)
+        if isinstance(out, str):
+            return out
+        qc, wc = qs, out[1]
+    assignment, w = out
+    sigma = np.empty(n, dtype=np.int64)
+    sigma[perm_p] = perm_q[assignment]
+    wfull = np.empty(n)
+    wfull[perm_q] = w
+    # certificate on the original points
+    u = _lifted_min(q, wfull, p, min(4, n))[0][:, 0]
+    primal = float(np.sum((p - q[sigma]) ** 2))
+    dual = float(np.sum(u) - np.sum(wfull))
+    gap = primal - dual
+    info.update(gap=max(gap, 0.0), cost=primal, dual=dual)
+    if gap > SPARSE_GAP_REL * max(primal, 1e-300):
+        return f"duality gap {gap:.3g} m^2 too large on the original points"
+    return sigma
 
 
 def swap_violation(starts, goals, *, chunk: int = 1024) -> float:

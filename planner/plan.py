@@ -138,6 +138,10 @@ def make_plan(scenario: Scenario, layout: Layout, *, sigma: float, seed: int) ->
 def assign_slots(starts: np.ndarray, slots_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Each trial's goals by minimum sum of squared distances (CAPT).
 
+    ``method="auto"`` of :func:`planner.assign.min_sum_squares_assignment`: the dense solver
+    below :data:`planner.assign.MULTISCALE_FROM_N` UAVs (bit-identical to before), the
+    certified multiscale solver from there (N = 10 000 in seconds, not minutes).
+
     Parameters
     ----------
     starts : (trials, n, 3) float, m
@@ -152,7 +156,7 @@ def assign_slots(starts: np.ndarray, slots_world: np.ndarray) -> tuple[np.ndarra
     assign_s = np.empty(len(starts))
     for b, p in enumerate(starts):  # one assignment problem per trial
         t0 = time.perf_counter()
-        goals[b] = slots_world[min_sum_squares_assignment(p, slots_world)]
+        goals[b] = slots_world[min_sum_squares_assignment(p, slots_world, method="auto")]
         assign_s[b] = time.perf_counter() - t0
     return goals, assign_s
 

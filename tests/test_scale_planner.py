@@ -332,3 +332,120 @@ def test_sparse_sum_of_squares_with_spare_slots_equals_dense():
     assert _sos(p, q, a) == pytest.approx(_sos(p, q, min_sum_squares_assignment(p, q)),
                                           rel=1e-11)
     assert info["fallback"] is False or isinstance(info["fallback"], str)
+
+
+# ------------------------------------------------------ multiscale sum-of-squares (N = 10 000)
+def _multiscale(p, q, **kw):
+    from planner.assign import min_sum_squares_assignment_multiscale
+
+    info = {}
+    return min_sum_squares_assignment_multiscale(p, q, info=info, **kw), info
+
+
+@pytest.mark.parametrize("n,seed,planar", [(200, 0, False), (500, 1, False), (1000, 2, False),
+                                           (300, 3, True), (800, 4, True)])
+def test_multiscale_sum_of_squares_equals_dense(n, seed, planar):
+    from planner.assign import swap_violation
+
+    rng = np.random.default_rng(seed)
+    p = rng.uniform(-200, 200, (n, 3))
+    q = rng.uniform(0, 60, (n, 3))
+    if planar:  # slots on a tilted plane: the search runs on the in-plane projections
+        q[:, 2] = 0.3 * q[:, 0] - 0.2 * q[:, 1] + 5.0
+    a, info = _multiscale(p, q, coarsest=40)  # several levels even at these n
+    b = min_sum_squares_assignment(p, q)
+    assert len(info["sizes"]) >= 2 and info["sizes"][-1] == n
+    assert info["fallback"] is False
+    assert sorted(a.tolist()) == list(range(n))
+    assert _sos(p, q, a) == pytest.approx(_sos(p, q, b), rel=1e-9)
+    assert info["cost"] - info["dual"] >= -1e-9 * info["cost"]  # weak duality, to rounding
+    assert 0.0 <= info["gap"] <= 1e-9 * info["cost"]
+    assert info["dual"] <= _sos(p, q, b) * (1 + 1e-12)  # D bounds the true optimum
+    np.testing.assert_array_equal(a, b)  # continuous random data: the optimum is unique
+    assert swap_violation(p, q[a]) <= info["gap"] / 2 + 1e-6
+
+
+def test_multiscale_sum_of_squares_on_the_scaled_engagement_at_2000():
+    n = 2000
+    sc = Scenario.scaled(n)
+    p = sample_starts(sc, n, 0, 1)[0]
+    q = hex_layout(sc, n).slots_world
+    a, info = _multiscale(p, q)
+    assert info["fallback"] is False and len(info["sizes"]) >= 2
+    assert 0.0 <= info["gap"] <= 1e-9 * info["cost"]
+    np.testing.assert_array_equal(a, min_sum_squares_assignment(p, q))
+    # "auto" picks it from MULTISCALE_FROM_N UAVs (as many slots)
+    np.testing.assert_array_equal(min_sum_squares_assignment(p, q, method="auto"), a)
+
+
+def test_multiscale_falls_back_to_dense_when_the_certificate_fails(monkeypatch):
+    import planner.assign as assign
+
+    rng = np.random.default_rng(7)
+    p = rng.uniform(-200, 200, (300, 3))
+    q = rng.uniform(0, 60, (300, 3))
+    # a wrong reduction (mirrored, flattened starts): the search solves another problem,
+    # and the certificate on the original points must catch it
+    monkeypatch.setattr(assign, "_coplanar_coords",
+                        lambda p, q: (p[:, :2] * np.array([1.0, -1.0]), q[:, :2]))
+    a, info = _multiscale(p, q, coarsest=50)
+    assert isinstance(info["fallback"], str) and "original points" in info["fallback"]
+    np.testing.assert_array_equal(a, min_sum_squares_assignment(p, q))
+
+
+def test_multiscale_small_and_spare_slot_cases():
+    rng = np.random.default_rng(8)
+    p = rng.uniform(-50, 50, (1, 3))
+    a, info = _multiscale(p, rng.uniform(0, 5, (1, 3)))
+    assert a.tolist() == [0] and info["fallback"] is False
+    p = rng.uniform(-50, 50, (40, 2))  # 2-D points, slots collinear
+    q = np.column_stack([np.arange(40.0), np.zeros(40)])
+    a, info = _multiscale(p, q, coarsest=10)
+    assert info["fallback"] is False
+    assert _sos(p, q, a) == pytest.approx(_sos(p, q, min_sum_squares_assignment(p, q)),
+                                          rel=1e-9)
+    p = rng.uniform(-200, 200, (100, 3))
+    q = rng.uniform(0, 60, (120, 3))  # spare slots: the sparse solver
+    a, info = _multiscale(p, q)
+    assert _sos(p, q, a) == pytest.approx(_sos(p, q, min_sum_squares_assignment(p, q)),
+                                          rel=1e-9)
+    with pytest.raises(ValueError, match="coarsest"):
+        _multiscale(p, q, coarsest=0)
+    with pytest.raises(ValueError, match="method"):
+        min_sum_squares_assignment(p, q, method="fast")
+
+
+def test_lifted_min_equals_brute_force():
+    from planner.assign import _lifted_min
+
+    rng = np.random.default_rng(9)
+    for d in (2, 3):
+        a = rng.normal(size=(600, d)) * 100
+        b = rng.normal(size=(250, d)) * 300
+        lift = 3.0 * np.sum(a ** 2, axis=1) + 0.5 * a[:, 0] * a[:, 1]  # psd quadratic,
+        lift = lift - lift.min() + rng.uniform(0, 100, 600)  # the case the fit flattens
+        for lf in (lift, np.zeros(600)):
+            vals, idx = _lifted_min(a, lf, b, 3)
+            full = cdist(b, a, "sqeuclidean") + lf[None, :]
+            np.testing.assert_allclose(vals, np.sort(full, axis=1)[:, :3], rtol=1e-12)
+            np.testing.assert_array_equal(idx[:, 0], np.argmin(full, axis=1))
+
+
+def test_auto_stays_dense_below_the_threshold_and_assign_slots_uses_it(monkeypatch):
+    import planner.assign as assign
+    from planner.plan import assign_slots
+
+    calls = []
+    real = assign.min_sum_squares_assignment_multiscale
+    monkeypatch.setattr(assign, "min_sum_squares_assignment_multiscale",
+                        lambda *a, **kw: calls.append(len(a[0])) or real(*a, **kw))
+    rng = np.random.default_rng(11)
+    p = rng.uniform(-100, 100, (300, 3))
+    q = rng.uniform(0, 40, (300, 3))
+    np.testing.assert_array_equal(assign.min_sum_squares_assignment(p, q, method="auto"),
+                                  assign.min_sum_squares_assignment(p, q))
+    assert calls == []
+    monkeypatch.setattr(assign, "MULTISCALE_FROM_N", 300)
+    goals, _ = assign_slots(p[None], q)
+    assert calls == [300]
+    np.testing.assert_array_equal(goals[0], q[assign.min_sum_squares_assignment(p, q)])
