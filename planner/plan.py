@@ -129,7 +129,7 @@ def make_plan(scenario: Scenario, layout: Layout, *, sigma: float, seed: int) ->
     seed = checks.seed("seed", seed)
     sigma = checks.sigma("sigma", sigma, scenario.safety_radius)
     starts = sample_starts(scenario, layout.n, seed, 1)[0]
-    assignment = min_sum_squares_assignment(starts, layout.slots_world)
+    assignment = min_sum_squares_assignment(starts, layout.slots_world, method="auto")
     makespan = rest_makespan_for(scenario, starts, layout.slots_world).time_s
     return Plan(scenario, layout, sigma, seed, starts, assignment,
                 layout_bounds(scenario, layout.n, sigma), makespan)
