@@ -305,6 +305,22 @@ def _auction_kernel():
 SPARSE_GAP_REL = 1e-9
 
 
+def _starts_and_slots(starts, slots, k) -> tuple[np.ndarray, np.ndarray, int, int]:
+    """The checked inputs of the sparse solvers: ``(p, q, n, m)`` with ``n <= m`` UAVs and
+    slots of one dimension, and ``k`` a whole number >= 1."""
+    p = _points("starts", starts)
+    q = _points("slots", slots)
+    if p.shape[1] != q.shape[1]:
+        raise ValueError(f"starts and slots must have the same dimension, got {p.shape[1]} "
+                         f"and {q.shape[1]}")
+    n, m = len(p), len(q)
+    if m < n:
+        raise ValueError(f"slots ({m}) must number at least the UAVs ({n})")
+    if isinstance(k, bool) or int(k) != k or k < 1:
+        raise ValueError(f"k must be an integer >= 1, got {k!r}")
+    return p, q, n, m
+
+
 def min_sum_squares_assignment_sparse(starts, slots, *, k: int = SPARSE_K,
                                       info: dict | None = None) -> np.ndarray:
     """:func:`min_sum_squares_assignment` without an ``(n, m)`` matrix, with a certificate
@@ -337,16 +353,7 @@ def min_sum_squares_assignment_sparse(starts, slots, *, k: int = SPARSE_K,
     ``levels`` (solves, the warm-start subsamples included) and ``fallback`` (``False`` or
     why the dense solver ran).
     """
-    p = _points("starts", starts)
-    q = _points("slots", slots)
-    if p.shape[1] != q.shape[1]:
-        raise ValueError(f"starts and slots must have the same dimension, got {p.shape[1]} "
-                         f"and {q.shape[1]}")
-    n, m = len(p), len(q)
-    if m < n:
-        raise ValueError(f"slots ({m}) must number at least the UAVs ({n})")
-    if isinstance(k, bool) or int(k) != k or k < 1:
-        raise ValueError(f"k must be an integer >= 1, got {k!r}")
+    p, q, n, m = _starts_and_slots(starts, slots, k)
     info = {} if info is None else info
     info.update(fallback=False, rounds=0, gap=0.0, bids=0, levels=0)
     out = _sos_sparse(p, q, int(k), info)
@@ -528,16 +535,7 @@ def min_sum_squares_assignment_multiscale(starts, slots, *, k: int = MULTISCALE_
     (the certified lower bound ``D`` on every assignment's cost, m^2). Spare slots (``m >
     n``) go to :func:`min_sum_squares_assignment_sparse`.
     """
-    p = _points("starts", starts)
-    q = _points("slots", slots)
-    if p.shape[1] != q.shape[1]:
-        raise ValueError(f"starts and slots must have the same dimension, got {p.shape[1]} "
-                         f"and {q.shape[1]}")
-    n, m = len(p), len(q)
-    if m < n:
-        raise ValueError(f"slots ({m}) must number at least the UAVs ({n})")
-    if isinstance(k, bool) or int(k) != k or k < 1:
-        raise ValueError(f"k must be an integer >= 1, got {k!r}")
+    p, q, n, m = _starts_and_slots(starts, slots, k)
     if isinstance(coarsest, bool) or int(coarsest) != coarsest or coarsest < 1:
         raise ValueError(f"coarsest must be an integer >= 1, got {coarsest!r}")
     info = {} if info is None else info

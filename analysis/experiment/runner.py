@@ -663,11 +663,16 @@ def _run_dask(plan, ready, unsolved, sched: Scheduler, scenario, seed, parts_dir
                                      on_failure, failed):
                 done.add(submit_chunk(task))
     except BaseException:
-        with _sigint_blocked():
-            if futures:
-                client.cancel(list(futures), force=True)
-            futures.clear()
+        _cancel_all(client, futures)
         raise
+
+
+def _cancel_all(client, futures: dict) -> None:
+    """Cancel every Dask future still pending (Ctrl-C held back while it runs)."""
+    with _sigint_blocked():
+        if futures:
+            client.cancel(list(futures), force=True)
+        futures.clear()
 
 
 def map_chunks(fn, tasks: Iterable, *, scheduler: Scheduler | str | None = None,
@@ -756,10 +761,7 @@ def _map_dask(fn, tasks: list, sched: Scheduler, done) -> None:
             i = futures.pop(fut)
             done(i, fut.result())
     except BaseException:
-        with _sigint_blocked():
-            if futures:
-                client.cancel(list(futures), force=True)
-            futures.clear()
+        _cancel_all(client, futures)
         raise
 
 
