@@ -188,6 +188,7 @@ def _main(args) -> int:
         print(f"error: no requested method gave a layout: {why}", file=sys.stderr)
         return 1
     doc = study.to_dict()
+    doc["bounds"].update(_makespan_labels(study))
     if args.simulate:
         doc["simulation"] = _simulate(study, args.trials)
     doc["wall_s"] = time.perf_counter() - t0
@@ -225,15 +226,52 @@ def _execute(study, layout, trials: int) -> dict:
     else:
         res, _ = fly_plan(sc, layout.slots_world, rngs)
     bound = np.full(trials, np.nan)
+    exact = 0  # trials whose bound is the exact bottleneck value (not the capped lower bound)
     for k in range(trials):
         used = res.slot[k]
+        b = None
         if layout is not None:
-            bound[k] = rest_makespan_for(sc, res.start[k], layout.slots_world).time_s
+            b = rest_makespan_for(sc, res.start[k], layout.slots_world)
         elif np.all(np.isfinite(used)):
-            bound[k] = rest_makespan_for(sc, res.start[k], used).time_s
+            b = rest_makespan_for(sc, res.start[k], used)
+        if b is not None:
+            bound[k] = b.time_s
+            exact += bool(b.exact)
     doc = run_metrics(res).to_dict()
     doc["makespan_bound_s"] = trial_stats(bound)
+    doc["makespan_bound_trials"] = int(np.sum(np.isfinite(bound)))
+    doc["makespan_bound_exact_trials"] = exact
     return doc
+
+
+#: How the report names a makespan bound, by :attr:`MakespanBound.exact`.
+EXACT_LABEL = "exact bottleneck bound"
+LOWER_LABEL = "certified lower bound; exact search stopped at its work cap"
+
+
+def _makespan_labels(study) -> dict:
+    """``makespan_exact`` and ``makespan_method`` (method name -> the
+    :class:`planner.bounds.makespan.MakespanBound` fields) of the study's makespan bounds,
+    which :func:`planner.plan.study_layouts` keeps as seconds only. The dense path is exact
+    by construction and is not recomputed; the sparse path, bounded by its work cap, is
+    recomputed on the same starts (trial 0 of the seed) and must give the same value."""
+    from planner.bounds.makespan import rest_makespan_for, rest_makespan_path
+    from planner.plan import sample_starts
+
+    exact, method, starts = {}, {}, None
+    for name, lay in study.layouts.items():
+        q = lay.slots_world
+        if rest_makespan_path(study.n, len(q)) == "dense":
+            exact[name], method[name] = True, "dense"
+            continue
+        if starts is None:
+            starts = sample_starts(study.scenario, study.n, study.seed, 1)[0]
+        b = rest_makespan_for(study.scenario, starts, q)
+        if b.time_s != study.makespan_min_s[name]:  # pragma: no cover - deterministic
+            raise RuntimeError(f"{name}: makespan bound recomputed as {b.time_s} s, the study "
+                               f"has {study.makespan_min_s[name]} s")
+        exact[name], method[name] = bool(b.exact), b.method
+    return {"makespan_exact": exact, "makespan_method": method}
 
 
 def _plan_method(args, study, option: str) -> str:
@@ -330,10 +368,27 @@ def _bound_lines(doc: dict) -> list[str]:
              f"  altitude floor is {b['altitude_margin_m']:.2f} m from T1 in the plane"
              + (" — binds for any layout centred on T1" if b["altitude_binds_centred"] else "")]
     if b.get("makespan_min_s"):
-        lines.append("  deployment makespan >= " + ", ".join(
-            f"{k}: {_fmt(v)} s" for k, v in b["makespan_min_s"].items())
-            + f"  (from trial 0's starts of seed {doc['seed']}, at rest)")
+        lines.append(_makespan_line(b, doc["seed"]))
     return lines
+
+
+def _makespan_line(b: dict, seed: int) -> str:
+    """The deployment-time bound, saying for each value whether it is the exact bottleneck
+    bound or the certified lower bound the capped search fell back to (``makespan_exact``;
+    a document without it gets no label)."""
+    values, flags = b["makespan_min_s"], b.get("makespan_exact") or {}
+    labels = {k: (EXACT_LABEL if flags[k] else LOWER_LABEL) if k in flags else None
+              for k in values}
+    shared = set(labels.values())
+    where = f"from trial 0's starts of seed {seed}, at rest"
+    if len(shared) == 1:  # one label for all (or none recorded)
+        (label,) = shared
+        return ("  deployment makespan >= " + ", ".join(f"{k}: {_fmt(v)} s"
+                                                        for k, v in values.items())
+                + f"  ({label + '; ' if label else ''}{where})")
+    return ("  deployment makespan >= " + ", ".join(
+        f"{k}: {_fmt(v)} s" + (f" ({labels[k]})" if labels[k] else "")
+        for k, v in values.items()) + f"  ({where})")
 
 
 def _simulation_lines(sim: dict, seed: int) -> list[str]:
@@ -352,11 +407,28 @@ def _simulation_lines(sim: dict, seed: int) -> list[str]:
                      f"{full['defined']:>2d}/{sim['trials']:<2d} "
                      f"{r['coverage_at_arrival_pct']['mean']:9.2f} "
                      f"{_fmt(r['max_threat_speed_mps']['mean'], '12.1f'):>12s}")
-    lines += ["full s: when the last UAV started hovering (mean over the trials that completed "
+    lines += [_bound_column_note(sim),
+              "full s: when the last UAV started hovering (mean over the trials that completed "
               "the barrier, counted next);",
               "v_threat max [m/s]: the fastest threat whose arrival finds the barrier complete "
               "(same means); cov@arr: coverage at t_arrive"]
     return lines
+
+
+def _bound_column_note(sim: dict) -> str:
+    """What the ``bound s`` column is: the rest-to-rest makespan bound, exact in every trial
+    or a certified lower bound in some (``makespan_bound_exact_trials``)."""
+    parts = []
+    for label, r in sim["runs"].items():
+        total, exact = r.get("makespan_bound_trials"), r.get("makespan_bound_exact_trials")
+        if total is not None and exact is not None and exact < total:
+            parts.append(f"{label}: {LOWER_LABEL} in {total - exact} of {total} trials")
+    if not parts:
+        if all("makespan_bound_exact_trials" in r for r in sim["runs"].values()):
+            return f"bound s: rest-to-rest makespan, the {EXACT_LABEL} in every trial;"
+        return "bound s: rest-to-rest makespan bound;"
+    return (f"bound s: rest-to-rest makespan, the {EXACT_LABEL} except ("
+            + "; ".join(parts) + ");")
 
 
 if __name__ == "__main__":

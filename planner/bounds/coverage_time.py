@@ -26,11 +26,33 @@ can change only at the distinct values of ``K``. :func:`coverage_time_bound` eva
 matching (Hopcroft–Karp, ``scipy.sparse.csgraph.maximum_bipartite_matching``) by bisection
 over those values, splitting only intervals whose ends differ: ``O(c_max log |K|)``
 matchings instead of one per distinct value.
+
+**Work budget.** Each matching costs about the pairs it examines, and the number of matchings
+grows with the distinct step values, so the exact curve grows fast with N (hex layout, scaled
+starts, measured here: 0.3 s at N = 300, 3.3 s at 1000, 18.5 s at 2000; at 10 000, sparse, not
+done after 15 min sharing two cores). ``max_work`` (default :data:`COVERAGE_MAX_WORK`) caps the
+work of the matchings, summed: ``n m`` per matching of the dense path; on the sparse path each
+pair :class:`planner.assign.LevelGraph` hands to Hopcroft–Karp or re-lists when its candidate
+graph grows, counted :data:`SPARSE_PAIR_WORK` times (such a pair costs that much more). It is a
+count, so the result never depends on the machine's speed. When the next matching would pass
+it, the result is a cheaper curve
+``u(t) >= c(t)`` -- still an upper bound on the UAVs any executor has at rest on slots by ``t``
+-- labelled ``exact=False``, ``method="upper bound"``::
+
+    u(t) = min( #{i : min_m K_im dt <= t},  #{m : min_i K_im dt <= t},  c(L(t)) )
+
+A matching holds at most one pair per UAV and per slot, and a UAV (slot) with no edge in
+``G_t`` is in none (König: each side is a vertex cover); ``L(t)`` is the least level ``>= t``
+at which the exact matching was computed before the budget ran out (``c`` is nondecreasing;
+the term is absent above the largest). The bisection visits intervals breadth-first, so
+those levels spread over the whole range; breadth-first or depth-first, it computes the same
+matchings, so within the budget the curve is the one without a budget.
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,7 +61,19 @@ from planner.bounds.rest import rest_to_rest_steps
 from planner.model import checks
 from planner.model.scenario import Scenario
 
-__all__ = ["CoverageTimeBound", "coverage_time_bound", "rest_steps_matrix", "matching_size"]
+__all__ = ["CoverageTimeBound", "coverage_time_bound", "rest_steps_matrix", "matching_size",
+           "COVERAGE_MAX_WORK", "SPARSE_PAIR_WORK"]
+
+#: Work budget of :func:`coverage_time_bound`, in dense pair examinations summed over its
+#: maximum matchings (module docstring). The exact dense curve needs ~1.6e7 at N = 300,
+#: ~2.7e8 at N = 1000 and ~1.3e9 at N = 2000 (hex layout, scaled starts); with this default,
+#: N = 2000 stops after 6.3 s and N = 10 000 after 9.7 s (measured here) with the certified
+#: upper bound of the module docstring (``exact=False``).
+COVERAGE_MAX_WORK = 500_000_000
+#: Work units one pair costs on the sparse path (handed to Hopcroft–Karp, or re-listed when
+#: the candidate graph grows): measured ~140-160 ns per such pair at N = 300-1000 and
+#: ~700-1000 ns at N = 10 000, against ~12-19 ns per dense pair examination.
+SPARSE_PAIR_WORK = 32
 
 
 @dataclass(frozen=True)
@@ -55,6 +89,14 @@ class CoverageTimeBound:
     area_m2 : (k,) float, m^2 — ``counts * pi R_s^2``
     dt : float, s
     disk_area_m2 : float, m^2 — ``pi R_s^2``
+    exact : bool — ``True``: ``counts`` is ``c`` itself. ``False``: the work budget stopped
+        the exact computation and ``counts`` is the cheaper curve ``u >= c`` of the module
+        docstring (still an upper bound on any executor; its last count is still
+        ``min(n, m)``, reached no later than ``c``)
+    method : str — ``"dense"`` (the ``(n, m)`` matrix), ``"sparse"`` (exact, k-d tree
+        candidate graph) or ``"upper bound"`` (``exact=False``)
+    work : int — work units spent by the matchings (module docstring; what ``max_work``
+        caps, never above it)
     """
 
     steps: np.ndarray
@@ -63,6 +105,9 @@ class CoverageTimeBound:
     area_m2: np.ndarray
     dt: float
     disk_area_m2: float
+    exact: bool = True
+    method: str = "dense"
+    work: int = 0
 
     def count_at(self, t):
         """``c(t)`` at times ``t`` [s] (scalar or array; a time within 1e-9 s of a step
@@ -80,13 +125,15 @@ class CoverageTimeBound:
     @property
     def full_time_s(self) -> float:
         """Earliest time at which every slot-holding UAV can be at rest on distinct slots
-        (``c = min(n, m)``), the bottleneck rest-to-rest makespan; NaN if no edge exists."""
+        (``c = min(n, m)``), the bottleneck rest-to-rest makespan; NaN if no edge exists.
+        With ``exact=False``, a lower bound on it."""
         return float(self.times_s[-1]) if len(self.times_s) else math.nan
 
     def to_dict(self) -> dict:
         return {"steps": self.steps.tolist(), "times_s": self.times_s.tolist(),
                 "counts": self.counts.tolist(), "area_m2": self.area_m2.tolist(),
-                "dt": self.dt, "disk_area_m2": self.disk_area_m2}
+                "dt": self.dt, "disk_area_m2": self.disk_area_m2, "exact": self.exact,
+                "method": self.method, "work": self.work}
 
 
 def _points(name: str, value) -> np.ndarray:
@@ -120,8 +167,21 @@ def matching_size(allowed: np.ndarray) -> int:
     return int(np.sum(match >= 0))
 
 
-def coverage_time_bound(scenario: Scenario, starts, slots, *,
-                        method: str = "auto") -> CoverageTimeBound:
+class _BudgetSpent(Exception):
+    """The next matching would pass ``max_work``."""
+
+
+def _check_max_work(value) -> int | None:
+    if value is None:
+        return None
+    if (isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer))
+            or value < 1):
+        raise ValueError(f"max_work must be an integer >= 1 or None, got {value!r}")
+    return int(value)
+
+
+def coverage_time_bound(scenario: Scenario, starts, slots, *, method: str = "auto",
+                        max_work: int | None = COVERAGE_MAX_WORK) -> CoverageTimeBound:
     """The coverage-over-time bound for UAVs at rest at ``starts`` ``(n, 3)`` [m] and the
     slots ``slots`` ``(m, 3)`` [m] (module docstring: definition and proof).
 
@@ -133,59 +193,156 @@ def coverage_time_bound(scenario: Scenario, starts, slots, *,
     an alternating search needs them; Berge's theorem makes it maximum over all pairs). The
     jump levels are then values of ``K``, as in the dense path, and the counts agree.
 
+    ``max_work`` (int >= 1, default :data:`COVERAGE_MAX_WORK`; ``None``: no budget) caps the
+    pairs examined by the matchings (module docstring); past it the result is the certified
+    upper bound ``u >= c``, labelled ``exact=False``, ``method="upper bound"``.
+
     Returns
     -------
     CoverageTimeBound — the step curve; its last count is the maximum matching of the
     complete graph, ``min(n, m)``
     """
-    from planner.assign import LevelGraph, _use_sparse
+    from planner.assign import LevelGraph, WorkBudgetExceeded, _use_sparse
 
     if not isinstance(scenario, Scenario):
         raise ValueError(f"scenario must be a Scenario, got {type(scenario).__name__}")
     p, s = _points("starts", starts), _points("slots", slots)
+    max_work = _check_max_work(max_work)
     cache: dict[int, int] = {}
-    if _use_sparse(method, len(p), len(s)) and len(p) <= len(s):
+    known: dict[int, int] = {}  # step level -> exact c there, for the fallback
+    sparse = _use_sparse(method, len(p), len(s)) and len(p) <= len(s)
+    if sparse:
         def cost(d):
             return rest_to_rest_steps(d, dt=scenario.dt, v_max=scenario.v_max,
                                       a_max=scenario.a_max,
                                       arrive_tol=scenario.arrive_tolerance)
 
-        graph = LevelGraph(p, s, cost)
+        class _Recording(LevelGraph):
+            def matching_size(self, level: int) -> int:
+                size = super().matching_size(level)
+                known[int(level)] = size
+                return size
+
+            stopped_in_add = False
+
+            def _add(self, rows, cols) -> None:  # the union re-sorts and re-costs every pair
+                step = len(self.rows) + len(rows)
+                if self.max_work is not None and self.work + step > self.max_work:
+                    self.stopped_in_add = True
+                    raise WorkBudgetExceeded(f"more than {self.max_work} pairs listed")
+                self.work += step
+                super()._add(rows, cols)
+
+            def matching(self, level: int) -> np.ndarray:
+                try:
+                    return super().matching(level)
+                except WorkBudgetExceeded:
+                    if not self.stopped_in_add:  # LevelGraph counted the run it refused
+                        self.work -= len(self.rows)
+                    raise
+
+        graph = _Recording(p, s, cost, max_work=None if max_work is None
+                           else max_work // SPARSE_PAIR_WORK)
+
+        def work() -> int:
+            return graph.work * SPARSE_PAIR_WORK
+
+        def row_col_min():
+            from scipy.spatial import cKDTree
+
+            col = np.asarray(cost(cKDTree(p).query(s, k=1)[0].reshape(len(s))), np.int64)
+            return graph.nearest, col
+
         first = int(graph.nearest.min())
-        _, top = graph.bottleneck()
+        try:
+            _, top = graph.bottleneck()
+        except WorkBudgetExceeded:
+            return _upper_bound(scenario, *row_col_min(), known, work(), None)
         levels = np.arange(first, top + 1)
+        cache.update({lv - first: c for lv, c in known.items() if first <= lv <= top})
 
         def size(j: int) -> int:
             if j < 0:
                 return 0
             if j not in cache:
-                cache[j] = graph.matching_size(int(levels[j]))
+                try:
+                    cache[j] = graph.matching_size(int(levels[j]))
+                except WorkBudgetExceeded:
+                    raise _BudgetSpent from None
             return cache[j]
     else:
         K = rest_steps_matrix(scenario, p, s)
         levels = np.unique(K)
+        spent = [0]
+
+        def work() -> int:
+            return spent[0]
+
+        def row_col_min():
+            return K.min(axis=1), K.min(axis=0)
 
         def size(j: int) -> int:  # matching size with the edges K <= levels[j]; j = -1: none
             if j < 0:
                 return 0
             if j not in cache:
+                if max_work is not None and spent[0] + K.size > max_work:
+                    raise _BudgetSpent
+                spent[0] += K.size
                 cache[j] = matching_size(K <= levels[j])
+                known[int(levels[j])] = cache[j]
             return cache[j]
 
     jumps: list[tuple[int, int]] = []  # (index into levels, size from there on)
-    stack = [(-1, len(levels) - 1)]
-    while stack:  # bisection, splitting only intervals whose end sizes differ
-        lo, hi = stack.pop()
-        if size(lo) == size(hi):
-            continue
-        if hi == lo + 1:
-            jumps.append((hi, size(hi)))
-            continue
-        mid = (lo + hi) // 2
-        stack += [(lo, mid), (mid, hi)]
+    queue = deque([(-1, len(levels) - 1)])
+    try:
+        while queue:  # bisection, breadth-first, splitting only intervals whose end sizes differ
+            lo, hi = queue.popleft()
+            if size(lo) == size(hi):
+                continue
+            if hi == lo + 1:
+                jumps.append((hi, size(hi)))
+                continue
+            mid = (lo + hi) // 2
+            queue += [(lo, mid), (mid, hi)]
+    except _BudgetSpent:
+        return _upper_bound(scenario, *row_col_min(), known, work(),
+                            None if sparse else levels)
     jumps.sort()
     steps = np.array([levels[j] for j, _ in jumps], dtype=np.int64)
     counts = np.array([c for _, c in jumps], dtype=np.int64)
     disk = math.pi * scenario.safety_radius**2
     return CoverageTimeBound(steps=steps, times_s=steps * scenario.dt, counts=counts,
-                             area_m2=counts * disk, dt=float(scenario.dt), disk_area_m2=disk)
+                             area_m2=counts * disk, dt=float(scenario.dt), disk_area_m2=disk,
+                             method="sparse" if sparse else "dense", work=int(work()))
+
+
+def _upper_bound(scenario: Scenario, row_min: np.ndarray, col_min: np.ndarray, known: dict,
+                 work: int, values: np.ndarray | None) -> CoverageTimeBound:
+    """The fallback curve ``u >= c`` (module docstring) from each UAV's and each slot's
+    cheapest pair (``row_min`` ``(n,)``, ``col_min`` ``(m,)``, steps) and the exact ``c`` at
+    the levels in ``known``, evaluated wherever it can change. The count terms change only
+    at values of ``row_min``/``col_min``; ``c(L(t))`` only where ``c`` can rise above a known
+    level: at the distinct values of ``K`` (``values``, the dense path), or, when they are
+    not listed (``None``, the sparse path), at any integer step, so one step above each
+    known level."""
+    row = np.sort(np.asarray(row_min, dtype=np.int64))
+    col = np.sort(np.asarray(col_min, dtype=np.int64))
+    lv = np.array(sorted(known), dtype=np.int64)
+    c = np.array([known[k] for k in lv.tolist()], dtype=np.int64)
+    points = [row, col, lv, lv + 1 if values is None else np.asarray(values, np.int64)]
+    P = np.unique(np.concatenate(points))
+    full = min(len(row), len(col))
+    u = np.minimum(np.searchsorted(row, P, side="right"), np.searchsorted(col, P, side="right"))
+    u = np.minimum(u, full)
+    j = np.searchsorted(lv, P, side="left")  # least known level >= P
+    inside = j < len(lv)
+    u[inside] = np.minimum(u[inside], c[j[inside]])
+    prev = np.concatenate([[0], u[:-1]])
+    if np.any(u < prev):  # pragma: no cover - min of nondecreasing terms
+        raise RuntimeError("coverage upper bound is not monotone")
+    keep = u > prev
+    steps, counts = P[keep].astype(np.int64), u[keep].astype(np.int64)
+    disk = math.pi * scenario.safety_radius**2
+    return CoverageTimeBound(steps=steps, times_s=steps * scenario.dt, counts=counts,
+                             area_m2=counts * disk, dt=float(scenario.dt), disk_area_m2=disk,
+                             exact=False, method="upper bound", work=int(work))

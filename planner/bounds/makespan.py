@@ -45,6 +45,7 @@ __all__ = [
     "makespan_min_for",
     "rest_makespan",
     "rest_makespan_for",
+    "rest_makespan_path",
     "SPARSE_MAX_WORK",
 ]
 
@@ -484,6 +485,15 @@ SPARSE_MAX_WORK = 1_000_000
 LOWER_BOUND_DIRECTIONS = 64
 
 
+def rest_makespan_path(n: int, m: int, method: str = "auto") -> str:
+    """The path :func:`rest_makespan` takes for ``n`` UAVs and ``m`` slots: ``"dense"`` (the
+    ``(n, m)`` matrix; always the exact bottleneck, ``exact=True``) or ``"sparse"`` (exact
+    unless its work budget stops it, then ``exact=False``)."""
+    from planner.assign import _use_sparse
+
+    return "sparse" if _use_sparse(method, int(n), int(m)) else "dense"
+
+
 def rest_makespan(starts, slots, *, dt: float, v_max: float, a_max: float,
                   arrive_tol: float, method: str = "auto",
                   max_work: int | None = SPARSE_MAX_WORK,
@@ -537,16 +547,18 @@ def rest_makespan(starts, slots, *, dt: float, v_max: float, a_max: float,
     MakespanBound with ``kind = "rest"``; ``exact`` says whether ``steps`` is the
     bottleneck value or a certified lower bound on it
     """
-    from planner.assign import (LevelGraph, WorkBudgetExceeded, _use_sparse,
-                                bottleneck_distance_lower_bound)
+    from planner.assign import LevelGraph, WorkBudgetExceeded, bottleneck_distance_lower_bound
 
     _check_dynamics(dt, v_max, a_max, arrive_tol)
     p = _points("starts", starts)
     q = _points("slots", slots, rows=p.shape[0])
-    if max_work is not None and (isinstance(max_work, bool) or int(max_work) != max_work
+    if max_work is not None and (isinstance(max_work, (bool, np.bool_))
+                                 or not isinstance(max_work, (int, float, np.integer,
+                                                              np.floating))
+                                 or not np.isfinite(max_work) or int(max_work) != max_work
                                  or max_work < 0):
         raise ValueError(f"max_work must be an integer >= 0 or None, got {max_work!r}")
-    if _use_sparse(method, p.shape[0], q.shape[0]):
+    if rest_makespan_path(p.shape[0], q.shape[0], method) == "sparse":
         def cost(d):
             return np.asarray(rest_to_rest_steps(d, dt=dt, v_max=v_max, a_max=a_max,
                                                  arrive_tol=arrive_tol), dtype=np.int64)
