@@ -54,9 +54,11 @@ MAX_STEPS = 1_000_000
 #: Largest layout the planner builds without ``--force`` (lattice methods and bounds: the
 #: rest-to-rest makespan bound is an ``n x n`` assignment problem).
 MAX_LAYOUT_N = 2000
-#: Largest ``compact`` / ``capture`` NLP without ``--force`` (IPOPT time grows faster than
-#: ``n^3``; ``n = 1000`` runs for many minutes).
-MAX_NLP_N = 200
+#: Largest ``compact`` / ``capture`` NLP without ``--force``: the sizes whose default search
+#: (near-pair NLPs from n = 201, docs/model.md §8.6) was measured within about a minute on
+#: one core of a shared 2-core machine. Beyond them the IPOPT rounds grow quickly (compact
+#: n = 900: 139 s; capture, whose tighter tolerance costs more iterations, n = 400: 120 s).
+MAX_NLP_N = {"compact": 600, "capture": 300}
 
 
 @dataclass(frozen=True)
@@ -195,8 +197,9 @@ def check_work(pair_steps: float, *, force: bool, what: str, advice: str) -> Non
 
 def check_layout_size(n: int, methods, *, force: bool = False, option: str = "--n") -> None:
     """Refuse (without ``force``) a layout size the planner would take too long for:
-    ``n > MAX_NLP_N`` for ``compact``/``capture``, ``n > MAX_LAYOUT_N`` for any method; and,
-    even with ``force``, an ``n`` whose ``n x n`` assignment problem does not fit in memory."""
+    ``n > MAX_NLP_N[method]`` for ``compact``/``capture``, ``n > MAX_LAYOUT_N`` for any
+    method; and, even with ``force``, an ``n`` whose ``n x n`` assignment problem does not
+    fit in memory."""
     n = checks.count("n", n)
     names = [getattr(m, "value", m) for m in methods]
     need = 100e6 + 64.0 * n * n  # a few n x n float64 matrices (assignment, bounds)
@@ -207,11 +210,11 @@ def check_layout_size(n: int, methods, *, force: bool = False, option: str = "--
                          f"{option} {int(math.sqrt(max(free - 100e6, 0) / 64))}")
     if force:
         return
-    nlp = [m for m in names if m in ("compact", "capture")]
-    if nlp and n > MAX_NLP_N:
-        raise ValueError(f"{option} {n}: the {'/'.join(nlp)} NLP is capped at n = {MAX_NLP_N} "
-                         "(IPOPT time grows faster than n^3; n = 1000 runs for many minutes): "
-                         "give a smaller n, other methods, or --force")
+    over = [m for m in names if m in MAX_NLP_N and n > MAX_NLP_N[m]]
+    if over:
+        caps = ", ".join(f"{m} at n = {MAX_NLP_N[m]}" for m in over)
+        raise ValueError(f"{option} {n}: the NLP layouts are capped ({caps}; beyond that one "
+                         "search takes minutes): give a smaller n, other methods, or --force")
     if n > MAX_LAYOUT_N:
         raise ValueError(f"{option} {n} is over the planner's cap of {MAX_LAYOUT_N} "
                          "(layouts, bounds and n x n assignments): give a smaller n or --force")

@@ -39,7 +39,7 @@ import numpy as np
 from planner.layouts import search
 from planner.layouts.compact import recall_compact_search
 from planner.layouts.lattice import hex_points
-from planner.layouts.problems import capture_nlp
+from planner.layouts.problems import capture_nlp, capture_nlp_pairs, use_near_pairs
 from planner.layouts.search import Best, Clock, NlpResult, SearchBudget
 from planner.layouts.seeds import (density_radius, disk_uniform, enclosing, hex_nearest,
                                    polish, reflect_into, relax, ring_seed, shift_into)
@@ -70,7 +70,8 @@ def _candidates(n: int, hp, compact: np.ndarray | None,
 
 def solve_capture(n: int, safety_radius: float, sigma: float, *, rng: np.random.Generator,
                   halfplane: tuple[np.ndarray, float] | None = None,
-                  budget: SearchBudget | None = None) -> NlpResult:
+                  budget: SearchBudget | None = None,
+                  near_pairs: bool | None = None) -> NlpResult:
     """Maximum-capture layout: disjoint disks holding the most Gaussian mass.
 
     ``max P(X in union_i D(s_i, r)), X ~ Normal(0, sigma^2 I_2)``, ``s.t.
@@ -92,6 +93,9 @@ def solve_capture(n: int, safety_radius: float, sigma: float, *, rng: np.random.
     budget : SearchBudget or None
         Counts that end the search (its compact seed search included); ``None``: the
         defaults for ``n``.
+    near_pairs : bool or None
+        Near-pair NLPs as in ``solve_compact`` (its compact seed too); ``None``: from
+        ``planner.layouts.problems.NEAR_PAIRS_FROM_N`` on.
 
     Returns
     -------
@@ -116,8 +120,9 @@ def solve_capture(n: int, safety_radius: float, sigma: float, *, rng: np.random.
 
     if n == 1:
         return search.trivial(hp, r, clock, objective)
-    compact = recall_compact_search(n, hp, rng, budget.resolve("compact", n), clock)
-    best = _capture_search(n, r, sigma, hp, coefficients, compact, rng, budget, clock)
+    near = use_near_pairs(n, near_pairs)
+    compact = recall_compact_search(n, hp, rng, budget.resolve("compact", n), clock, near)
+    best = _capture_search(n, r, sigma, hp, coefficients, compact, rng, budget, clock, near)
     if best.feasible == 0:
         raise search.NlpFailure(f"no feasible capture layout in {best.starts - compact.starts}"
                                 f" IPOPT solves", best.last_status)
@@ -126,16 +131,29 @@ def solve_capture(n: int, safety_radius: float, sigma: float, *, rng: np.random.
 
 def _capture_search(n: int, r: float, sigma: float, hp, coefficients: np.ndarray,
                     compact: Best, rng: np.random.Generator, budget: SearchBudget,
-                    clock: Clock) -> Best:
+                    clock: Clock, near: bool = False) -> Best:
     """Candidates, IPOPT from the best of them, then basin hopping (module docstring)."""
     counts = budget.resolve("capture", n)
-    nlp = capture_nlp(n, hp is not None, len(coefficients), counts.max_ipopt_iter)
     params = np.r_[coefficients, 0.5 * (r / sigma) ** 2]
     if hp is not None:
         params = np.r_[params, hp[0], hp[1]]
     reach = density_radius(n) if compact.pts is None else enclosing(compact.pts)
     box = reach + 2.0 * sigma / r + 2.0
-    nlp = replace(nlp, lbx=np.full(2 * n, -box), ubx=np.full(2 * n, box))
+    lbx, ubx = np.full(2 * n, -box), np.full(2 * n, box)
+    if near:
+        def build(pairs):
+            nlp = capture_nlp_pairs(n, hp is not None, len(coefficients),
+                                    counts.max_ipopt_iter, pairs)
+            return replace(nlp, lbx=lbx, ubx=ubx)
+
+        def ipopt(x0):
+            return search.run_ipopt_near(build, x0, params, best, n, hp, lbx, ubx)
+    else:
+        nlp = replace(capture_nlp(n, hp is not None, len(coefficients), counts.max_ipopt_iter),
+                      lbx=lbx, ubx=ubx)
+
+        def ipopt(x0):
+            return search.run_ipopt(nlp, x0, params, best, n, hp)
     best = Best(starts=compact.starts, iterations=compact.iterations, hops=compact.hops)
 
     def score(pts: np.ndarray) -> float:
@@ -143,7 +161,7 @@ def _capture_search(n: int, r: float, sigma: float, hp, coefficients: np.ndarray
 
     def solve(start: np.ndarray) -> bool:
         """IPOPT from ``start``; True if the exact capture improved."""
-        pts, status = search.run_ipopt(nlp, start.ravel(), params, best, n, hp)
+        pts, status = ipopt(start.ravel())
         return pts is not None and best.offer(pts, score(pts), status)
 
     candidates = _candidates(n, hp, compact.pts, rng)

@@ -45,11 +45,12 @@ from collections import OrderedDict
 import numpy as np
 
 from planner.layouts import search
-from planner.layouts.problems import compact_nlp
+from planner.layouts.problems import (NEAR_PAIRS_FROM_N, compact_nlp, compact_nlp_pairs,
+                                      use_near_pairs)
 from planner.layouts.search import Best, Clock, Counts, NlpResult, SearchBudget
 from planner.layouts.seeds import (density_radius, disk_uniform, enclosing, hex_nearest,
                                    largest_holes, overlap_energy, polish, reflect_into,
-                                   relax, ring_seed, shell_seed, shift_into)
+                                   relax, ring_seed, shell_seed, shift_into, squeeze)
 
 __all__ = ["solve_compact", "compact_search", "recall_compact_search", "forget"]
 
@@ -57,14 +58,19 @@ _RELAX_GAP = (1e-5, 3e-3)  # [-] range of the log-uniform container shrink rho_t
 _JITTER = (0.1, 0.8)  # [r] range of the half-width of the uniform jitter of a hop
 _EPISODE_PATIENCE = 30  # [-] hops without lower overlap energy that end a container episode
 _RECORD_SHARE = 0.5  # [-] share of hops from the chain's record (the rest from its episode)
+_SQUEEZE_STEPS = 6  # [-] container bisections that tighten a near-pair chain's start
 _HEX_CENTRES = (np.zeros(2), np.array([1.0, 1.0 / math.sqrt(3.0)]), np.array([1.0, 0.0]))
 
 
 def _seed_layouts(n: int, guess: float, hp, rng: np.random.Generator) -> list[np.ndarray]:
     """Hexagonal patches about a lattice point, a triangle centre and an edge midpoint,
     ring seeds with inner cores of 0 .. 5 disks, and shells whose outer ring, on the
-    container of radius ``guess``, holds 70 .. 100 % of the disks that fit on it."""
+    container of radius ``guess``, holds 70 .. 100 % of the disks that fit on it.
+    From ``NEAR_PAIRS_FROM_N`` on only the hexagonal patches (relaxing a ring or shell
+    seed of a thousand disks takes seconds each)."""
     seeds = [hex_nearest(n, c, rng.uniform(0, 2 * math.pi)) for c in _HEX_CENTRES]
+    if n >= NEAR_PAIRS_FROM_N:
+        return [shift_into(s, hp) for s in seeds]
     seeds += [ring_seed(n, inner, rng) for inner in range(min(n, 5) + 1)]
     seeds += [shell_seed(n, outer, guess, rng) for outer in _shell_sizes(n, guess)]
     return [shift_into(s, hp) for s in seeds]
@@ -79,12 +85,14 @@ def _shell_sizes(n: int, guess: float) -> range:
 
 
 def compact_search(n: int, hp, rng: np.random.Generator, counts: Counts,
-                   clock: Clock) -> Best:
+                   clock: Clock, near: bool | None = None) -> Best:
     """Relaxation-screened basin hopping for the compact NLP (module docstring), ``r = 1``:
     ``counts.starts`` chains, each from the next-best relaxed seed layout (then fresh
     shells), then ``counts.refine`` chains, each from the best layout of all chains before
     it; each chain of at most ``counts.hops`` hops and ended by ``counts.patience`` idle
-    hops. The returned record is the best of all chains and counts all their work."""
+    hops. The returned record is the best of all chains and counts all their work.
+    ``near``: near-pair NLPs (``None``: from ``NEAR_PAIRS_FROM_N`` on)."""
+    near = use_near_pairs(n, near)
     best = Best()
     # the container of the density guess, moved out past the ground line when it cuts it
     guess = density_radius(n)
@@ -92,6 +100,9 @@ def compact_search(n: int, hp, rng: np.random.Generator, counts: Counts,
         guess = max(guess, hp[1] + 2.0 * guess)
     relaxed = [polish(relax(s, guess, hp), hp) for s in _seed_layouts(n, guess, hp, rng)]
     order = np.argsort([enclosing(p) for p in relaxed], kind="stable")
+    if near:  # start close: a near-pair round moves a disk at most TRUST_STEP
+        relaxed = [squeeze(p, hp, _SQUEEZE_STEPS) if k in order[:counts.starts] else p
+                   for k, p in enumerate(relaxed)]
     for chain in range(counts.starts):
         if chain > 0 and clock.expired():
             break
@@ -101,26 +112,37 @@ def compact_search(n: int, hp, rng: np.random.Generator, counts: Counts,
             outer = rng.choice(_shell_sizes(n, guess) or range(3, 4))
             start = polish(relax(shift_into(shell_seed(n, min(outer, n - 1), guess, rng), hp),
                                  guess, hp), hp)
-        _chain(n, hp, start, guess, best, counts, clock, rng)
+        _chain(n, hp, start, guess, best, counts, clock, rng, near)
     for _ in range(counts.refine):  # go on from the best of all chains so far
         if best.pts is None or clock.expired():
             break
-        _chain(n, hp, best.pts, guess, best, counts, clock, rng)
+        _chain(n, hp, best.pts, guess, best, counts, clock, rng, near)
     return best
 
 
 def _chain(n: int, hp, start: np.ndarray, guess: float, best: Best, counts: Counts,
-           clock: Clock, rng: np.random.Generator) -> None:
+           clock: Clock, rng: np.random.Generator, near: bool = False) -> None:
     """One chain of basin hopping from ``start`` (module docstring); every IPOPT solve is
-    offered to ``best``, which also counts the work."""
-    nlp = compact_nlp(n, hp is not None, counts.max_ipopt_iter)
+    offered to ``best``, which also counts the work. ``near``: near-pair NLPs."""
     params = np.r_[hp[0], hp[1]] if hp is not None else np.zeros(0)
     local = Best()  # the chain's own record
     episode = _Episode()
+    if near:
+        lbx, ubx = np.r_[np.full(2 * n, -np.inf), 0.0], np.full(2 * n + 1, np.inf)
+
+        def build(pairs):
+            return compact_nlp_pairs(n, hp is not None, counts.max_ipopt_iter, pairs)
+
+        def ipopt(x0):
+            return search.run_ipopt_near(build, x0, params, best, n, hp, lbx, ubx)
+    else:
+        nlp = compact_nlp(n, hp is not None, counts.max_ipopt_iter)
+
+        def ipopt(x0):
+            return search.run_ipopt(nlp, x0, params, best, n, hp)
 
     def solve(x: np.ndarray) -> bool:
-        pts, status = search.run_ipopt(nlp, np.r_[x.ravel(), enclosing(x) ** 2], params,
-                                       best, n, hp)
+        pts, status = ipopt(np.r_[x.ravel(), enclosing(x) ** 2])
         if pts is None:
             return False
         best.offer(pts, enclosing(pts), status)
@@ -205,9 +227,9 @@ _MEMO: OrderedDict = OrderedDict()
 _MEMO_SIZE = 8  # [-] compact searches remembered
 
 
-def _memo_key(n: int, hp, rng: np.random.Generator, counts: Counts):
+def _memo_key(n: int, hp, rng: np.random.Generator, counts: Counts, near: bool = False):
     ground = None if hp is None else (float(hp[0][0]), float(hp[0][1]), float(hp[1]))
-    return n, ground, repr(rng.bit_generator.state), counts
+    return n, ground, repr(rng.bit_generator.state), counts, near
 
 
 def _remember(key, best: Best, rng: np.random.Generator) -> None:
@@ -217,17 +239,18 @@ def _remember(key, best: Best, rng: np.random.Generator) -> None:
 
 
 def recall_compact_search(n: int, hp, rng: np.random.Generator, counts: Counts,
-                          clock: Clock) -> Best:
+                          clock: Clock, near: bool | None = None) -> Best:
     """``compact_search``, or its remembered result for the same inputs (the generator is
     then advanced exactly as the search would have). With a time cap it always searches."""
+    near = use_near_pairs(n, near)
     if clock.cap_s is not None:
-        return compact_search(n, hp, rng, counts, clock)
-    key = _memo_key(n, hp, rng, counts)
+        return compact_search(n, hp, rng, counts, clock, near)
+    key = _memo_key(n, hp, rng, counts, near)
     if key in _MEMO:
         best, state = _MEMO[key]
         rng.bit_generator.state = state
         return copy.deepcopy(best)
-    best = compact_search(n, hp, rng, counts, clock)
+    best = compact_search(n, hp, rng, counts, clock, near)
     _remember(key, best, rng)
     return best
 
@@ -239,7 +262,8 @@ def forget() -> None:
 
 def solve_compact(n: int, safety_radius: float = 2.0, *, rng: np.random.Generator,
                   halfplane: tuple[np.ndarray, float] | None = None,
-                  budget: SearchBudget | None = None) -> NlpResult:
+                  budget: SearchBudget | None = None,
+                  near_pairs: bool | None = None) -> NlpResult:
     """Minimum-enclosing-radius layout: equal-circle packing in a circle about ``T1``.
 
     ``min rho  s.t.  |s_i| <= rho, |s_i - s_j| >= 2 r, g . s_i >= h`` (module docstring),
@@ -259,6 +283,9 @@ def solve_compact(n: int, safety_radius: float = 2.0, *, rng: np.random.Generato
         with ``g``). ``None``: no constraint.
     budget : SearchBudget or None
         Counts that end the search; ``None``: ``SearchBudget()``, the defaults for ``n``.
+    near_pairs : bool or None
+        Separation constraints for near pairs only, solved in trust-region rounds
+        (:mod:`planner.layouts.problems`); ``None``: from ``NEAR_PAIRS_FROM_N`` on.
 
     Returns
     -------
@@ -282,8 +309,9 @@ def solve_compact(n: int, safety_radius: float = 2.0, *, rng: np.random.Generato
     if n == 1:
         return search.trivial(hp, r, clock, objective)
     counts = budget.resolve("compact", n)
-    key = _memo_key(n, hp, rng, counts)
-    best = compact_search(n, hp, rng, counts, clock)
+    near = use_near_pairs(n, near_pairs)
+    key = _memo_key(n, hp, rng, counts, near)
+    best = compact_search(n, hp, rng, counts, clock, near)
     if clock.cap_s is None:
         _remember(key, best, rng)
     return search.result(best, r, clock, objective, "compact")

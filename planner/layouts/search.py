@@ -27,18 +27,27 @@ from dataclasses import dataclass
 import numpy as np
 
 from planner.layouts.base import queue_order
-from planner.layouts.problems import CONVERGED, Nlp
+from planner.layouts.problems import (CONVERGED, NEAR_PAIRS_FROM_N, TRUST_STEP, Nlp,
+                                      near_pairs)
 from planner.layouts.seeds import polish, shift_into, violation
 from planner.model import checks
 
 __all__ = ["SEARCH_VERSION", "SearchBudget", "Counts", "NlpResult", "NlpFailure", "Clock",
-           "Best", "run_ipopt", "basin_hopping", "common_inputs", "result", "trivial"]
+           "Best", "run_ipopt", "run_ipopt_near", "basin_hopping", "common_inputs", "result",
+           "trivial", "TRUST_ROUNDS", "ROUNDS_EXCEEDED"]
 
 #: Bump when the search or its default budget changes: the same seed and ``SearchBudget``
 #: then give other slots, so layouts cached under the old version must be recomputed.
-SEARCH_VERSION = 2
+SEARCH_VERSION = 3  # 3: near-pair NLPs from n = 201 (n <= 200 unchanged)
 FEAS_TOL = 1e-6  # [r] largest violation of an IPOPT solution that is still polished and kept
 IMPROVE_REL = 1e-7  # [-] relative gain that counts as an improvement (IPOPT is good to ~1e-9)
+LARGE_HOPS = 4  # [-] default hops from NEAR_PAIRS_FROM_N on (compact: per chain)
+LARGE_PATIENCE = 2  # [-] default patience from NEAR_PAIRS_FROM_N on
+LARGE_CAPTURE_HOPS = 2  # [-] default capture hops from NEAR_PAIRS_FROM_N on
+TRUST_ROUNDS = 40  # [-] trust-region rounds of one near-pair solve (run_ipopt_near)
+#: Status of a near-pair solve whose rounds ran out with a coordinate still on its trust
+#: bound: the layout is feasible but not certified a local optimum.
+ROUNDS_EXCEEDED = "Trust_Rounds_Exceeded"
 
 
 def _compact_default(n: int) -> tuple[int, int, int, int]:
@@ -48,7 +57,12 @@ def _compact_default(n: int) -> tuple[int, int, int, int]:
     packing at seeds 0-4 (``python -m analysis.records_check``; docs/model.md §8.5).
 
     Above 45 the chains from the seeds often all end in a basin a few 1e-5 above the
-    record (n = 49: 4e-5); chains that go on from the best of them reach it."""
+    record (n = 49: 4e-5); chains that go on from the best of them reach it.
+
+    From ``NEAR_PAIRS_FROM_N`` on (near-pair NLPs) one chain of ``LARGE_HOPS`` hops and
+    ``LARGE_PATIENCE`` patience, so that one search stays within about a minute."""
+    if n >= NEAR_PAIRS_FROM_N:
+        return 1, LARGE_HOPS, LARGE_PATIENCE, 0
     patience = 20 + 2 * n if n <= 45 else 3 * n
     starts = 1 if n < 12 else 2 if n <= 30 else 3 if n <= 40 else 4 if n <= 45 else 8
     return starts, 3 * patience, patience, 0 if n <= 45 else 2
@@ -56,7 +70,10 @@ def _compact_default(n: int) -> tuple[int, int, int, int]:
 
 def _capture_default(n: int) -> tuple[int, int, int, int]:
     """Default ``(starts, hops, patience, refine)`` of the capture search (a hop is an
-    IPOPT solve, ``refine`` is unused); its compact seed uses the compact defaults."""
+    IPOPT solve, ``refine`` is unused); its compact seed uses the compact defaults.
+    From ``NEAR_PAIRS_FROM_N`` on: ``(2, LARGE_CAPTURE_HOPS, LARGE_PATIENCE, 0)``."""
+    if n >= NEAR_PAIRS_FROM_N:
+        return 2, LARGE_CAPTURE_HOPS, LARGE_PATIENCE, 0
     return 4, 10 + n // 2, 8, 0
 
 
@@ -269,6 +286,52 @@ def run_ipopt(nlp: Nlp, x0: np.ndarray, params: np.ndarray, best: Best, n: int,
     best.last_status = status = str(stats["return_status"])
     pts = np.asarray(sol["x"], dtype=float).ravel()[:2 * n].reshape(n, 2)
     if not np.all(np.isfinite(pts)) or violation(pts, hp) > FEAS_TOL:
+        return None, status
+    best.feasible += 1
+    return polish(pts, hp), status
+
+
+def run_ipopt_near(build, x0: np.ndarray, params: np.ndarray, best: Best, n: int, hp,
+                   lbx: np.ndarray, ubx: np.ndarray, rounds: int = TRUST_ROUNDS,
+                   log: list | None = None) -> tuple[np.ndarray | None, str]:
+    """``run_ipopt`` on near pairs only, in trust-region rounds
+    (:mod:`planner.layouts.problems`): ``build(pairs)`` gives the NLP of a pair set. Each
+    round constrains the pairs within ``NEAR_CUTOFF`` of its start and bounds the slot
+    coordinates to ``TRUST_STEP`` about it (inside ``lbx``/``ubx``, the bounds of every
+    variable); the rounds end when one converges with no coordinate on a trust bound (a
+    local optimum of the all-pairs NLP) or after ``rounds`` rounds (status
+    ``ROUNDS_EXCEEDED``). Every round is counted in ``best`` as a solve; ``log`` (if given)
+    gets ``(pairs, iterations, status, layout)`` of each round. Feasibility is checked over
+    all pairs."""
+    x = np.clip(np.asarray(x0, dtype=float).ravel(), lbx, ubx)
+    status = "not solved"
+    for _ in range(rounds):
+        pts = x[:2 * n].reshape(n, 2)
+        pairs = near_pairs(pts)
+        nlp = build(pairs)
+        lo, hi = lbx.copy(), ubx.copy()
+        lo[:2 * n] = np.maximum(lbx[:2 * n], x[:2 * n] - TRUST_STEP)
+        hi[:2 * n] = np.minimum(ubx[:2 * n], x[:2 * n] + TRUST_STEP)
+        sol = nlp.solver(x0=x, p=params, lbg=nlp.lbg, ubg=nlp.ubg, lbx=lo, ubx=hi)
+        stats = nlp.solver.stats()
+        best.starts += 1
+        best.iterations += int(stats["iter_count"])
+        best.last_status = status = str(stats["return_status"])
+        if log is not None:
+            log.append((len(pairs), int(stats["iter_count"]), status,
+                        np.asarray(sol["x"], dtype=float).ravel()[:2 * n].reshape(n, 2)))
+        new = np.asarray(sol["x"], dtype=float).ravel()
+        if not np.all(np.isfinite(new)):
+            return None, status
+        tol = 1e-7 * TRUST_STEP
+        on_bound = (((new <= lo + tol) & (lo > lbx)) | ((new >= hi - tol) & (hi < ubx)))
+        x = new
+        if status in CONVERGED and not on_bound[:2 * n].any():
+            break
+    else:
+        best.last_status = status = ROUNDS_EXCEEDED
+    pts = x[:2 * n].reshape(n, 2)
+    if violation(pts, hp) > FEAS_TOL:
         return None, status
     best.feasible += 1
     return polish(pts, hp), status

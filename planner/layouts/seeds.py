@@ -29,18 +29,26 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.spatial import cKDTree
 from scipy.spatial.distance import pdist
 
 __all__ = ["hex_nearest", "ring_seed", "shell_seed", "disk_uniform", "largest_holes",
            "density_radius",
            "reflect_into", "shift_into", "violation", "polish", "enclosing", "overlap_energy",
-           "relax"]
+           "relax", "squeeze", "NEAR_PAIRS_FROM_N"]
+
+#: Smallest ``n`` whose layout search works on near pairs only: the NLPs constrain the pairs
+#: within reach of a trust region (:mod:`planner.layouts.problems`) and the relaxation finds
+#: overlaps with a k-d tree. Strictly above the all-pairs NLPs' old size cap (200), so
+#: every layout of ``n <= 200`` is computed exactly as before.
+NEAR_PAIRS_FROM_N = 201
 
 RELAX_MAXITER = 300  # [-] L-BFGS iterations of one penalty relaxation
 _LBFGS_MEMORY = 8  # [-] correction pairs kept by the L-BFGS of the relaxation
 _RELAX_GTOL = 1e-10  # [r] gradient max-norm that ends a relaxation
 _RELAX_FTOL = 1e-10  # [-] relative energy decrease of one step that ends a relaxation
 _MAX_STEP = 0.5  # [r] largest move of one coordinate in one relaxation step
+_SQUEEZE_FIT = 1e-6  # [r^2] overlap energy below which a squeeze radius counts as fitting
 _HOLE_SAMPLES = 400  # [-] uniform points searched for the largest holes
 
 
@@ -177,19 +185,23 @@ def overlap_energy(x: np.ndarray, n: int, rho: float, hp) -> tuple[float, np.nda
     """Penalty ``E`` (module docstring) and its gradient; ``x`` is the flat ``(n, 2)``
     layout, ``rho`` the container radius. ``E = 0`` iff feasible.
 
-    Points are complex numbers and all pairs one dense ``(n, n)`` array: a few large numpy
-    operations are faster than many small ones for the sizes of interest (``n <= ~200``).
+    Points are complex numbers. Below ``NEAR_PAIRS_FROM_N`` all pairs are one dense
+    ``(n, n)`` array: a few large numpy operations are faster than many small ones there.
     The diagonal (``d_ii = 0``, overlap 2) adds ``4 n`` to the double sum and nothing to
-    the gradient (its direction ``z_i - z_i`` is 0).
+    the gradient (its direction ``z_i - z_i`` is 0). From ``NEAR_PAIRS_FROM_N`` on only the
+    overlapping pairs (centres closer than 2, from a k-d tree) enter.
     """
     z = x.view(np.complex128)
-    dz = z[:, None] - z
-    d = np.abs(dz)
-    overlap = np.maximum(2.0 - d, 0.0)  # symmetric: every pair twice
-    energy = 0.5 * (float(np.vdot(overlap, overlap)) - 4.0 * n)
-    d += 1e-300
-    grad = (overlap / d * dz).sum(axis=1)
-    grad *= -2.0
+    if n >= NEAR_PAIRS_FROM_N:
+        energy, grad = _overlap_sparse(x, z, n)
+    else:
+        dz = z[:, None] - z
+        d = np.abs(dz)
+        overlap = np.maximum(2.0 - d, 0.0)  # symmetric: every pair twice
+        energy = 0.5 * (float(np.vdot(overlap, overlap)) - 4.0 * n)
+        d += 1e-300
+        grad = (overlap / d * dz).sum(axis=1)
+        grad *= -2.0
     norm = np.abs(z)
     excess = norm - rho
     if excess.max() > 0.0:
@@ -201,6 +213,42 @@ def overlap_energy(x: np.ndarray, n: int, rho: float, hp) -> tuple[float, np.nda
         energy += float(below @ below)
         grad -= (2.0 * below) * complex(hp[0][0], hp[0][1])
     return energy, grad.view(np.float64)
+
+
+def _overlap_sparse(x: np.ndarray, z: np.ndarray, n: int) -> tuple[float, np.ndarray]:
+    """The pair part of ``overlap_energy`` over the overlapping pairs only."""
+    pairs = cKDTree(x.reshape(n, 2)).query_pairs(2.0, output_type="ndarray")
+    i, j = pairs[:, 0], pairs[:, 1]
+    dz = z[i] - z[j]
+    d = np.abs(dz)
+    overlap = 2.0 - d
+    push = (-2.0 * overlap / (d + 1e-300)) * dz  # gradient of overlap^2 in z_i
+    grad = np.bincount(i, push.real, n) - np.bincount(j, push.real, n)
+    grad = grad + 1j * (np.bincount(i, push.imag, n) - np.bincount(j, push.imag, n))
+    return float(overlap @ overlap), grad
+
+
+def squeeze(pts: np.ndarray, hp, steps: int) -> np.ndarray:
+    """A tighter feasible layout than ``pts`` (a start close to a compact optimum): bisect
+    the container radius between ``enclosing(pts)`` and the density bound
+    ``sqrt(n / 0.9069) - 1`` (no packing is denser than the hexagonal lattice's
+    ``pi / sqrt(12)``), ``steps`` relaxations from the best layout so far; a radius whose
+    relaxation fits is the new upper end. Returns the best polished layout (``pts`` if none
+    is better)."""
+    n = len(pts)
+    best = polish(pts, hp)
+    lo, hi = max(0.0, math.sqrt(n * math.sqrt(12.0) / math.pi) - 1.0), enclosing(best)
+    for _ in range(steps):
+        rho = 0.5 * (lo + hi)
+        y = relax(best, rho, hp)
+        candidate = polish(y, hp)
+        if enclosing(candidate) < enclosing(best):
+            best = candidate
+        if overlap_energy(y.ravel(), n, rho, hp)[0] < _SQUEEZE_FIT:
+            hi = rho
+        else:
+            lo = rho
+    return best
 
 
 def relax(pts: np.ndarray, rho: float, hp, maxiter: int = RELAX_MAXITER) -> np.ndarray:
