@@ -48,6 +48,7 @@ from planner.layouts import search
 from planner.layouts.problems import (NEAR_PAIRS_FROM_N, compact_nlp, compact_nlp_pairs,
                                       use_near_pairs)
 from planner.layouts.search import Best, Clock, Counts, NlpResult, SearchBudget
+from planner.layouts.lattice import hex_unit
 from planner.layouts.seeds import (density_radius, disk_uniform, enclosing, hex_nearest,
                                    largest_holes, overlap_energy, polish, reflect_into,
                                    relax, ring_seed, shell_seed, shift_into, squeeze)
@@ -66,11 +67,12 @@ def _seed_layouts(n: int, guess: float, hp, rng: np.random.Generator) -> list[np
     """Hexagonal patches about a lattice point, a triangle centre and an edge midpoint,
     ring seeds with inner cores of 0 .. 5 disks, and shells whose outer ring, on the
     container of radius ``guess``, holds 70 .. 100 % of the disks that fit on it.
-    From ``NEAR_PAIRS_FROM_N`` on only the hexagonal patches (relaxing a ring or shell
-    seed of a thousand disks takes seconds each)."""
+    From ``NEAR_PAIRS_FROM_N`` on the hexagonal patches and the ``hex`` layout itself
+    (:func:`planner.layouts.lattice.hex_unit`), no rings or shells: their relaxation takes
+    seconds at a thousand disks."""
     seeds = [hex_nearest(n, c, rng.uniform(0, 2 * math.pi)) for c in _HEX_CENTRES]
     if n >= NEAR_PAIRS_FROM_N:
-        return [shift_into(s, hp) for s in seeds]
+        return [shift_into(s, hp) for s in seeds] + [hex_unit(n, hp)]
     seeds += [ring_seed(n, inner, rng) for inner in range(min(n, 5) + 1)]
     seeds += [shell_seed(n, outer, guess, rng) for outer in _shell_sizes(n, guess)]
     return [shift_into(s, hp) for s in seeds]
@@ -99,10 +101,14 @@ def compact_search(n: int, hp, rng: np.random.Generator, counts: Counts,
     if hp is not None:
         guess = max(guess, hp[1] + 2.0 * guess)
     relaxed = [polish(relax(s, guess, hp), hp) for s in _seed_layouts(n, guess, hp, rng)]
+    if n >= NEAR_PAIRS_FROM_N:
+        relaxed.append(polish(hex_unit(n, hp), hp))  # the hex layout as it is
     order = np.argsort([enclosing(p) for p in relaxed], kind="stable")
     if near:  # start close: a near-pair round moves a disk at most TRUST_STEP
         relaxed = [squeeze(p, hp, _SQUEEZE_STEPS) if k in order[:counts.starts] else p
                    for k, p in enumerate(relaxed)]
+        first = relaxed[order[0]]  # the result is never worse than the best seed
+        best.offer(first, enclosing(first), "seed:hex")
     for chain in range(counts.starts):
         if chain > 0 and clock.expired():
             break

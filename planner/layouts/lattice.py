@@ -148,9 +148,22 @@ def hex_search(scenario: Scenario, n: int, *, offsets: int = HEX_OFFSETS,
     n = checks.count("n", n)
     spacing = 2 * scenario.safety_radius
     g, h = altitude_halfplane(scenario)
+    pts, best = _hex_best(n, spacing, g, h, checks.count("offsets", offsets),
+                          checks.count("rotations", rotations))
+    ok = admissible(scenario, pts)
+    free = np.argsort(np.linalg.norm(pts, axis=1), kind="stable")[:n]
+    dropped = int(np.sum(~ok[free]))
+    pts = pts[ok]
+    return pts[queue_order(pts)][:n], best, dropped
+
+
+def _hex_best(n: int, spacing: float, g: np.ndarray, h: float, offsets: int,
+              rotations: int) -> tuple[np.ndarray, tuple[float, float, float]]:
+    """The search of :func:`hex_search` for the half-plane ``g . s >= h``: the chosen
+    candidate's lattice points in the search window (rotated, unfiltered) and the choice."""
     a1 = np.array([spacing, 0.0])
     a2 = spacing * np.array([0.5, math.sqrt(3) / 2])
-    cands = _hex_candidates(checks.count("offsets", offsets), checks.count("rotations", rotations))
+    cands = _hex_candidates(offsets, rotations)
     shift_max = max(float(np.linalg.norm(u * a1 + v * a2)) for u, v, _ in cands)
     rho = spacing * (0.75 * math.sqrt(n) + 3.0) + shift_max
     floor = max(h, 0.0) / max(float(np.linalg.norm(g)), 1e-300)
@@ -189,12 +202,18 @@ def hex_search(scenario: Scenario, n: int, *, offsets: int = HEX_OFFSETS,
     u, v, th = best
     c, s_ = math.cos(th), math.sin(th)
     q = base + (u * a1 + v * a2)
-    pts = q @ np.array([[c, s_], [-s_, c]])  # rows R(theta) q
-    ok = admissible(scenario, pts)
-    free = np.argsort(np.linalg.norm(pts, axis=1), kind="stable")[:n]
-    dropped = int(np.sum(~ok[free]))
-    pts = pts[ok]
-    return pts[queue_order(pts)][:n], best, dropped
+    return q @ np.array([[c, s_], [-s_, c]]), best  # rows R(theta) q
+
+
+def hex_unit(n: int, hp) -> np.ndarray:
+    """The ``hex`` layout's points in units of the disk radius (spacing 2) for the ground
+    constraint ``hp = (g, h)`` (``None``: none), from the default search grid
+    (:data:`HEX_OFFSETS` x :data:`HEX_ROTATIONS`), ``(n, 2)``, nearest ``T1`` first: a seed
+    of the compact search at large ``n``."""
+    g, h = (np.array([0.0, 1.0]), -math.inf) if hp is None else hp
+    pts, _ = _hex_best(n, 2.0, np.asarray(g, float), float(h), HEX_OFFSETS, HEX_ROTATIONS)
+    pts = pts[pts @ g >= h - 1e-9] if hp is not None else pts
+    return pts[np.argsort(np.linalg.norm(pts, axis=1), kind="stable")[:n]]
 
 
 def hex_layout(scenario: Scenario, n: int, *, offsets: int | None = None,
