@@ -13,7 +13,7 @@ plan.json`` writes one and ``python -m planner.simulate --plan plan.json`` flies
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -53,6 +53,12 @@ class Plan:
     bounds : LayoutBounds
     makespan_bound_s : float, s — no executor has trial 0's UAVs hovering at rest on these
         slots sooner (rest-to-rest bound)
+    makespan_exact : bool or None — :attr:`planner.bounds.makespan.MakespanBound.exact` of
+        that bound (``True``: the exact bottleneck value; ``False``: the certified lower bound
+        of the capped search); ``None``: unknown (a plan file written before it was kept)
+    makespan_method : str or None — its
+        :attr:`~planner.bounds.makespan.MakespanBound.method` (``"dense"``, ``"sparse"`` or
+        ``"lower bound"``); ``None``: unknown
     """
 
     scenario: Scenario
@@ -63,6 +69,8 @@ class Plan:
     assignment: np.ndarray
     bounds: LayoutBounds
     makespan_bound_s: float
+    makespan_exact: bool | None = None
+    makespan_method: str | None = None
 
     @property
     def n(self) -> int:
@@ -75,7 +83,8 @@ class Plan:
                 "metrics": self.layout.metrics(self.scenario, self.sigma).to_dict(),
                 "sigma": self.sigma, "seed": self.seed, "starts": self.starts.tolist(),
                 "assignment": self.assignment.tolist(),
-                "bounds": {**self.bounds.to_dict(), "makespan_min_s": self.makespan_bound_s}}
+                "bounds": {**self.bounds.to_dict(), "makespan_min_s": self.makespan_bound_s,
+                           **_labels(self.makespan_exact, self.makespan_method)}}
 
     @classmethod
     def from_dict(cls, doc: dict, *, source: str = "plan") -> "Plan":
@@ -98,11 +107,13 @@ class Plan:
         sigma = checks.sigma("sigma", doc.get("sigma"), scenario.safety_radius)
         seed = checks.seed("seed", doc.get("seed"))
         bounds = layout_bounds(scenario, n, sigma)
-        makespan = checks.positive("makespan_min_s",
-                                   (doc.get("bounds") or {}).get("makespan_min_s"),
+        saved = doc.get("bounds") or {}
+        makespan = checks.positive("makespan_min_s", saved.get("makespan_min_s"),
                                    allow_zero=True)
+        exact, method = _checked_labels(saved.get("makespan_exact"),
+                                        saved.get("makespan_method"), source)
         return cls(scenario, layout, sigma, seed, starts, assignment.astype(np.int64), bounds,
-                   makespan)
+                   makespan, exact, method)
 
     def save(self, path) -> None:
         """Write the plan as JSON (atomically)."""
@@ -118,8 +129,38 @@ class Plan:
         return cls.from_dict(read_json(path, what="plan file"), source=str(path))
 
 
-def make_plan(scenario: Scenario, layout: Layout, *, sigma: float, seed: int) -> Plan:
-    """The plan of ``layout``: trial 0's starts of ``seed``, their assignment and bounds."""
+#: The :attr:`planner.bounds.makespan.MakespanBound.method` values, by their ``exact``.
+_MAKESPAN_METHODS = {"dense": True, "sparse": True, "lower bound": False}
+
+
+def _labels(exact, method) -> dict:
+    """The ``makespan_exact`` / ``makespan_method`` keys of a plan's bounds, those known."""
+    return {k: v for k, v in (("makespan_exact", exact), ("makespan_method", method))
+            if v is not None}
+
+
+def _checked_labels(exact, method, source: str) -> tuple[bool | None, str | None]:
+    """A saved plan's makespan label; missing (a file written before it was kept) is
+    ``None``, unknown, never guessed."""
+    if exact is not None and not isinstance(exact, bool):
+        raise ValueError(f"{source}: makespan_exact must be true, false or absent, got "
+                         f"{exact!r}")
+    if method is not None and method not in _MAKESPAN_METHODS:
+        raise ValueError(f"{source}: makespan_method must be one of "
+                         f"{', '.join(map(repr, _MAKESPAN_METHODS))} or absent, got {method!r}")
+    if exact is not None and method is not None and _MAKESPAN_METHODS[method] != exact:
+        raise ValueError(f"{source}: makespan_exact = {exact} contradicts makespan_method = "
+                         f"{method!r}")
+    return exact, method
+
+
+def make_plan(scenario: Scenario, layout: Layout, *, sigma: float, seed: int,
+              _makespan=None) -> Plan:
+    """The plan of ``layout``: trial 0's starts of ``seed``, their assignment and bounds.
+
+    ``_makespan`` (internal, :meth:`LayoutStudy.plan`): ``(seconds, exact, method)`` of the
+    makespan bound already computed on these starts and slots, instead of computing it again.
+    """
     from planner.bounds.makespan import rest_makespan_for
 
     if not isinstance(scenario, Scenario):
@@ -130,9 +171,11 @@ def make_plan(scenario: Scenario, layout: Layout, *, sigma: float, seed: int) ->
     sigma = checks.sigma("sigma", sigma, scenario.safety_radius)
     starts = sample_starts(scenario, layout.n, seed, 1)[0]
     assignment = min_sum_squares_assignment(starts, layout.slots_world, method="auto")
-    makespan = rest_makespan_for(scenario, starts, layout.slots_world).time_s
+    if _makespan is None:
+        b = rest_makespan_for(scenario, starts, layout.slots_world)
+        _makespan = (b.time_s, bool(b.exact), b.method)
     return Plan(scenario, layout, sigma, seed, starts, assignment,
-                layout_bounds(scenario, layout.n, sigma), makespan)
+                layout_bounds(scenario, layout.n, sigma), *_makespan)
 
 
 def assign_slots(starts: np.ndarray, slots_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -251,6 +294,11 @@ class LayoutStudy:
     makespan_min_s : dict — method name -> rest-to-rest makespan bound [s] from trial 0's
         starts of ``seed``
     methods : tuple of str — the methods asked for, in order
+    makespan_exact : dict — method name -> ``exact`` of that bound
+        (:class:`planner.bounds.makespan.MakespanBound`; ``True``: the exact bottleneck value,
+        ``False``: the certified lower bound of the capped search); a method missing: unknown
+    makespan_method : dict — method name -> ``method`` of that bound (``"dense"``,
+        ``"sparse"`` or ``"lower bound"``); a method missing: unknown
     """
 
     scenario: Scenario
@@ -262,13 +310,21 @@ class LayoutStudy:
     bounds: LayoutBounds
     makespan_min_s: dict
     methods: tuple = ()
+    makespan_exact: dict = field(default_factory=dict)
+    makespan_method: dict = field(default_factory=dict)
 
     def plan(self, method: str) -> Plan:
-        """The :class:`Plan` of one computed layout."""
+        """The :class:`Plan` of one computed layout (its makespan bound and label taken from
+        the study, which computed it on the same starts, not computed again)."""
         if method not in self.layouts:
             raise ValueError(f"no {method} layout was computed "
                              f"(computed: {', '.join(self.layouts) or 'none'})")
-        return make_plan(self.scenario, self.layouts[method], sigma=self.sigma, seed=self.seed)
+        known = None
+        if method in self.makespan_min_s:
+            known = (self.makespan_min_s[method], self.makespan_exact.get(method),
+                     self.makespan_method.get(method))
+        return make_plan(self.scenario, self.layouts[method], sigma=self.sigma, seed=self.seed,
+                         _makespan=known)
 
     def to_dict(self) -> dict:
         from planner.model.geometry import voronoi_reference
@@ -286,7 +342,9 @@ class LayoutStudy:
                 "scenario": self.scenario.to_dict(),
                 "voronoi_reference_m2": voronoi_reference(self.n, self.scenario.safety_radius),
                 "layouts": rows,
-                "bounds": {**self.bounds.to_dict(), "makespan_min_s": dict(self.makespan_min_s)}}
+                "bounds": {**self.bounds.to_dict(), "makespan_min_s": dict(self.makespan_min_s),
+                           "makespan_exact": dict(self.makespan_exact),
+                           "makespan_method": dict(self.makespan_method)}}
 
 
 def study_layouts(scenario: Scenario, n: int, methods, *, sigma: float, seed: int,
@@ -329,10 +387,12 @@ def study_layouts(scenario: Scenario, n: int, methods, *, sigma: float, seed: in
             failures[m.value] = ((_failed_status(exc.status), f"solver failed: {exc}")
                                  if hasattr(exc, "status") else ("infeasible", str(exc)))
     starts = sample_starts(scenario, n, seed, 1)[0]
-    makespan = {name: rest_makespan_for(scenario, starts, lay.slots_world).time_s
-                for name, lay in layouts.items()}
-    return LayoutStudy(scenario, n, sigma, seed, layouts, failures, bounds, makespan,
-                       tuple(m.value for m in methods))
+    found = {name: rest_makespan_for(scenario, starts, lay.slots_world)
+             for name, lay in layouts.items()}
+    return LayoutStudy(scenario, n, sigma, seed, layouts, failures, bounds,
+                       {k: b.time_s for k, b in found.items()}, tuple(m.value for m in methods),
+                       {k: bool(b.exact) for k, b in found.items()},
+                       {k: b.method for k, b in found.items()})
 
 
 def _failed_status(status: str) -> str:

@@ -187,8 +187,7 @@ def _main(args) -> int:
         why = "; ".join(f"{m}: {msg} (status {st})" for m, (st, msg) in study.failures.items())
         print(f"error: no requested method gave a layout: {why}", file=sys.stderr)
         return 1
-    doc = study.to_dict()
-    doc["bounds"].update(_makespan_labels(study))
+    doc = study.to_dict()  # bounds carry makespan_exact/_method as study_layouts computed them
     if args.simulate:
         doc["simulation"] = _simulate(study, args.trials)
     doc["wall_s"] = time.perf_counter() - t0
@@ -247,31 +246,6 @@ def _execute(study, layout, trials: int) -> dict:
 #: How the report names a makespan bound, by :attr:`MakespanBound.exact`.
 EXACT_LABEL = "exact bottleneck bound"
 LOWER_LABEL = "certified lower bound; exact search stopped at its work cap"
-
-
-def _makespan_labels(study) -> dict:
-    """``makespan_exact`` and ``makespan_method`` (method name -> the
-    :class:`planner.bounds.makespan.MakespanBound` fields) of the study's makespan bounds,
-    which :func:`planner.plan.study_layouts` keeps as seconds only. The dense path is exact
-    by construction and is not recomputed; the sparse path, bounded by its work cap, is
-    recomputed on the same starts (trial 0 of the seed) and must give the same value."""
-    from planner.bounds.makespan import rest_makespan_for, rest_makespan_path
-    from planner.plan import sample_starts
-
-    exact, method, starts = {}, {}, None
-    for name, lay in study.layouts.items():
-        q = lay.slots_world
-        if rest_makespan_path(study.n, len(q)) == "dense":
-            exact[name], method[name] = True, "dense"
-            continue
-        if starts is None:
-            starts = sample_starts(study.scenario, study.n, study.seed, 1)[0]
-        b = rest_makespan_for(study.scenario, starts, q)
-        if b.time_s != study.makespan_min_s[name]:  # pragma: no cover - deterministic
-            raise RuntimeError(f"{name}: makespan bound recomputed as {b.time_s} s, the study "
-                               f"has {study.makespan_min_s[name]} s")
-        exact[name], method[name] = bool(b.exact), b.method
-    return {"makespan_exact": exact, "makespan_method": method}
 
 
 def _plan_method(args, study, option: str) -> str:
@@ -375,9 +349,9 @@ def _bound_lines(doc: dict) -> list[str]:
 def _makespan_line(b: dict, seed: int) -> str:
     """The deployment-time bound, saying for each value whether it is the exact bottleneck
     bound or the certified lower bound the capped search fell back to (``makespan_exact``;
-    a document without it gets no label)."""
+    a document without it, or with it ``None``, gets no label: unknown is not guessed)."""
     values, flags = b["makespan_min_s"], b.get("makespan_exact") or {}
-    labels = {k: (EXACT_LABEL if flags[k] else LOWER_LABEL) if k in flags else None
+    labels = {k: None if flags.get(k) is None else EXACT_LABEL if flags[k] else LOWER_LABEL
               for k in values}
     shared = set(labels.values())
     where = f"from trial 0's starts of seed {seed}, at rest"

@@ -113,6 +113,94 @@ def test_simulation_bound_column_says_how_many_trials_are_capped(monkeypatch, ca
     assert f"planned hex: {solve.LOWER_LABEL} in 2 of 2 trials" in note
 
 
+# ------------------------------------------ the label kept by study_layouts and the plan
+def _saved_plan(tmp_path, argv):
+    """Run solve with --save-plan; the JSON bounds and the reloaded plan."""
+    from planner.plan import Plan
+
+    path = tmp_path / "plan.json"
+    assert solve.main(argv + ["--json", "-", "--save-plan", str(path)]) == 0
+    return json.loads(path.read_text()), Plan.load(path)
+
+
+@pytest.mark.parametrize("capped", [False, True])
+def test_saved_plan_carries_the_label_computed_by_makespan(capped, monkeypatch, tmp_path,
+                                                            capsys):
+    n, seed = 7, 3
+    p = sample_starts(SC, n, seed, 1)[0]
+    q = hex_layout(SC, n).slots_world
+    if capped:
+        _force_capped_makespan(monkeypatch)
+    direct = makespan_mod.rest_makespan_for(SC, p, q)  # the label makespan.py gives
+    assert direct.exact is (not capped)
+    assert direct.method == ("lower bound" if capped else "dense")
+    doc, plan = _saved_plan(tmp_path, ["--n", str(n), "--method", "hex", "--seed", str(seed)])
+    report = json.loads(capsys.readouterr().out)["bounds"]
+    assert doc["bounds"]["makespan_exact"] is direct.exact
+    assert doc["bounds"]["makespan_method"] == direct.method
+    assert plan.makespan_exact is direct.exact and plan.makespan_method == direct.method
+    assert plan.makespan_bound_s == direct.time_s == report["makespan_min_s"]["hex"]
+    assert report["makespan_exact"] == {"hex": direct.exact}
+    assert report["makespan_method"] == {"hex": direct.method}
+    # and it survives another save and load
+    plan.save(tmp_path / "again.json")
+    again = type(plan).load(tmp_path / "again.json")
+    assert (again.makespan_exact, again.makespan_method) == (direct.exact, direct.method)
+
+
+def test_old_plan_without_the_label_loads_as_unknown(tmp_path, capsys):
+    from planner.plan import Plan
+
+    doc, _ = _saved_plan(tmp_path, ["--n", "4", "--method", "hex"])
+    capsys.readouterr()
+    del doc["bounds"]["makespan_exact"], doc["bounds"]["makespan_method"]
+    old = Plan.from_dict(doc)
+    assert old.makespan_exact is None and old.makespan_method is None
+    assert old.makespan_bound_s == doc["bounds"]["makespan_min_s"]
+    # written again, it still says nothing about exactness rather than guess
+    bounds = old.to_dict()["bounds"]
+    assert "makespan_exact" not in bounds and "makespan_method" not in bounds
+    # a report whose label is unknown (missing or None) names no kind of bound
+    for flags in ({}, {"hex": None}):
+        line = solve._makespan_line({"makespan_min_s": {"hex": 1.0}, "makespan_exact": flags},
+                                    0)
+        assert solve.EXACT_LABEL not in line and "lower bound" not in line
+
+
+@pytest.mark.parametrize("exact,method", [(1, "dense"), ("yes", None), (None, "guess"),
+                                          (True, "lower bound"), (False, "sparse")])
+def test_bad_plan_label_is_refused_by_name(exact, method, tmp_path, capsys):
+    from planner.plan import Plan
+
+    doc, _ = _saved_plan(tmp_path, ["--n", "4", "--method", "hex"])
+    capsys.readouterr()
+    doc["bounds"].update(makespan_exact=exact, makespan_method=method)
+    with pytest.raises(ValueError, match="makespan_(exact|method)"):
+        Plan.from_dict(doc)
+
+
+@pytest.mark.parametrize("capped", [False, True])
+def test_solve_computes_each_makespan_bound_once(capped, monkeypatch, tmp_path, capsys):
+    if capped:  # the sparse path, which solve used to recompute
+        _force_capped_makespan(monkeypatch)
+    inner, calls = makespan_mod.rest_makespan_for, []
+
+    def counted(*args, **kw):
+        calls.append(1)
+        return inner(*args, **kw)
+
+    monkeypatch.setattr(makespan_mod, "rest_makespan_for", counted)
+    methods = ["grid", "hex"]
+    argv = ["--n", "7", "--json", "-", "--save-plan", str(tmp_path / "plan.json")]
+    for m in methods:
+        argv += ["--method", m]
+    assert solve.main(argv) == 0
+    b = json.loads(capsys.readouterr().out)["bounds"]
+    assert set(b["makespan_min_s"]) == set(methods)
+    assert len(calls) == len(methods)  # study_layouts once per layout; not again for the
+    assert b["makespan_exact"] == {m: not capped for m in methods}  # label or the saved plan
+
+
 @pytest.mark.parametrize("bad", [-1, 1.5, math.nan, math.inf, True, "many"])
 def test_makespan_max_work_is_checked_by_name(bad):
     p = sample_starts(SC, 5, 0, 1)[0]
