@@ -3,7 +3,7 @@
 For each size of ``--compact-n`` and ``--capture-n`` the default layout search
 (:func:`planner.layouts.nlp.solve_compact` / ``solve_capture`` as ``build_layout`` calls
 them, the scenario's ground constraint included) is run once and timed. From ``n = 201``
-the NLPs constrain near pairs only, in trust-region rounds (docs/model.md §8.6). Reported
+the NLPs constrain near pairs only, in trust-region rounds (docs/model.md §8.5). Reported
 per row: the wall time of the search, IPOPT solves and iterations, the status, and the
 layout's quality against independent yardsticks -- for ``compact`` the enclosing radius
 against the hex layout's and against the density bound ``R / r >= sqrt(n sqrt(12) / pi)``
@@ -146,9 +146,9 @@ def _parser():
                description="Time the default compact and capture layout searches over N "
                            "(near-pair NLPs from N = 201) and compare the layouts with the "
                            "hex layout and the density bound.")
-    p.add_argument("--compact-n", type=_sizes, default="100,200,300,400,500,600,700",
+    p.add_argument("--compact-n", type=_sizes, default="250,300,400,500,600",
                    help="compact sizes (comma-separated; empty: none)")
-    p.add_argument("--capture-n", type=_sizes, default="100,200,300,400",
+    p.add_argument("--capture-n", type=_sizes, default="250,300",
                    help="capture sizes (comma-separated; empty: none)")
     p.add_argument("--seed", type=nonnegative_int, default=0, help="layout seed")
     p.add_argument("--sigma", type=positive_float, default=5.0,

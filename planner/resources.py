@@ -55,7 +55,7 @@ MAX_STEPS = 1_000_000
 #: rest-to-rest makespan bound is an ``n x n`` assignment problem).
 MAX_LAYOUT_N = 2000
 #: Largest ``compact`` / ``capture`` NLP without ``--force``: the sizes whose default search
-#: (near-pair NLPs from n = 201, docs/model.md §8.6) was measured within about a minute on
+#: (near-pair NLPs from n = 201, docs/model.md §8.5) was measured within about a minute on
 #: one core of a shared 2-core machine. Beyond them the IPOPT rounds grow quickly (compact
 #: n = 900: 139 s; capture, whose tighter tolerance costs more iterations, n = 400: 120 s).
 MAX_NLP_N = {"compact": 600, "capture": 300}

@@ -1,4 +1,4 @@
-"""Near-pair layout NLPs (issue 11, build point 4; docs/model.md §8.6): pair sets against
+"""Near-pair layout NLPs (issue 11, build point 4; docs/model.md §8.5): pair sets against
 brute force, the sparse relaxation against the dense one, every trust-region round feasible
 over all pairs, the result a KKT point of the all-pairs NLP (checked by an independent
 non-negative least-squares fit of the multipliers), the records, and the size cap."""
@@ -13,10 +13,13 @@ from scipy.optimize import nnls
 from scipy.spatial.distance import pdist, squareform
 
 from planner.layouts import problems, search, seeds
+from planner.layouts.base import altitude_halfplane
+from planner.layouts.lattice import hex_layout, hex_unit
 from planner.layouts.nlp import SearchBudget, solve_capture, solve_compact
 from planner.layouts.records import RECORDS
 from planner.model.geometry import capture_prob
 from planner.model.rng import layout_rng
+from planner.model.scenario import Scenario
 from planner.resources import MAX_NLP_N, check_layout_size
 
 R_S = 2.0  # [m]
@@ -171,7 +174,24 @@ def test_default_search_above_the_switch_is_feasible_and_deterministic():
     assert np.all(a.slots @ GROUND[0] >= GROUND[1] - 1e-9)
     # no packing beats the hexagonal density pi / sqrt(12)
     assert a.objective / R_S >= math.sqrt(n * math.sqrt(12.0) / math.pi)
+    # and the search never returns worse than the hex layout it seeds from
+    hp_unit = (GROUND[0], GROUND[1] / R_S)
+    hex_pts = hex_unit(n, hp_unit)
+    assert len(hex_pts) == n and pdist(hex_pts).min() >= 2.0 - 1e-9
+    assert np.all(hex_pts @ GROUND[0] >= hp_unit[1] - 1e-9)
+    assert a.objective <= R_S * (1.0 + np.max(np.linalg.norm(hex_pts, axis=1))) + 1e-9
     assert a.success
+
+
+def test_hex_seed_is_the_hex_layout_in_units_of_the_radius():
+    sc = Scenario()
+    n = 260
+    slots = hex_layout(sc, n).slots_plane / sc.safety_radius
+    g, h = altitude_halfplane(sc)
+    norm = float(np.linalg.norm(g))
+    seed = hex_unit(n, (g / norm, h / (norm * sc.safety_radius)))
+    key = lambda p: sorted(map(tuple, np.round(p, 9).tolist()))  # noqa: E731
+    assert key(seed) == key(slots)
 
 
 def test_capture_on_near_pairs_is_feasible_and_not_below_its_seeds():
@@ -191,3 +211,48 @@ def test_size_caps_are_per_method_and_above_the_switch(method):
     with pytest.raises(ValueError, match=rf"--n {cap + 1}: .*{method} at n = {cap}"):
         check_layout_size(cap + 1, [method, "hex"])
     check_layout_size(cap + 1, [method], force=True)  # --force lifts it
+
+
+def test_nlp_scale_study_writes_files_that_reload(tmp_path, capsys):
+    import json
+
+    import pandas as pd
+
+    from analysis.nlp_scale import main
+
+    out = tmp_path / "o"
+    assert main(["--compact-n", "205", "--capture-n", "", "--out", str(out),
+                 "--no-progress"]) == 0
+    df = pd.read_csv(out / "nlp_scale.csv")
+    rows = json.loads((out / "nlp_scale.json").read_text())["rows"]
+    assert len(df) == len(rows) == 1 and bool(df["near_pairs"].iloc[0])
+    row = df.iloc[0]
+    assert row["closest_over_2r"] >= 1.0 - 1e-12  # pdist of the written layout
+    assert row["density_bound"] == pytest.approx(math.sqrt(205 * math.sqrt(12) / math.pi))
+    assert row["density_bound"] <= row["ratio"] <= row["hex_ratio"] + 1e-9
+    assert (out / "nlp_scale.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("argv, option", [
+    (["--compact-n", "1"], "--compact-n"),
+    (["--compact-n", "300,300"], "--compact-n"),
+    (["--compact-n", "5000", "--capture-n", ""], "--compact-n"),
+    (["--compact-n", "", "--capture-n", "2000"], "--capture-n"),
+    (["--compact-n", "", "--capture-n", ""], "--compact-n"),
+    (["--sigma", "0"], "--sigma"),
+])
+def test_nlp_scale_bad_input_is_one_line(argv, option, capsys, tmp_path):
+    from analysis.nlp_scale import main
+
+    assert main(argv + ["--out", str(tmp_path / "o"), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and option in err[0]
+
+
+def test_nlp_scale_defaults_need_no_force():
+    from analysis.nlp_scale import _parser
+
+    args = _parser().parse_args([])
+    assert max(args.compact_n) <= MAX_NLP_N["compact"]
+    assert max(args.capture_n) <= MAX_NLP_N["capture"]
+    assert min(args.compact_n + args.capture_n) >= problems.NEAR_PAIRS_FROM_N

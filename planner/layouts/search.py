@@ -147,7 +147,9 @@ class NlpResult:
     status : str
         IPOPT ``return_status`` of the solve that produced ``slots``; ``"trivial"`` for
         ``n = 1`` (no solve needed); ``"seed:<kind>"`` when no capture solve improved on
-        the best seed layout (``compact``, ``hex``, ``ring``), which is then returned.
+        the best seed layout (``compact``, ``hex``, ``ring``), which is then returned, or
+        (near pairs, ``n >= 201``) no compact solve on the squeezed hex seed;
+        ``ROUNDS_EXCEEDED`` when a near-pair solve ran out of trust-region rounds.
     success : bool
         ``status`` is ``Solve_Succeeded``, ``Solved_To_Acceptable_Level`` or ``trivial``.
     iterations : int
