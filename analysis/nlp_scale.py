@@ -107,12 +107,11 @@ def plot(df, path, *, caps: dict[str, int]):
             ax.axvline(caps[method], color=colours[method], ls=":", lw=1.2,
                        label=f"{method} cap (n = {caps[method]})")
     ax.axhline(60.0, color="grey", ls="--", lw=1, label="one minute")
-    ax.axvline(200.5, color="black", lw=0.8, alpha=0.5)
-    ax.text(203, ax.get_ylim()[1] * 0.95, "near pairs →", fontsize=8, va="top")
+    ax.axvline(200.5, color="black", lw=0.8, alpha=0.5, label="near pairs from N = 201")
     ax.set_xlabel("N (slots)")
     ax.set_ylabel("wall time of the default search [s]")
     ax.set_title("(a) one layout search, this machine", fontsize=9)
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, loc="upper left")
     compact = df[df["method"] == "compact"]
     ax = axes[1]
     if len(compact):
@@ -130,7 +129,8 @@ def plot(df, path, *, caps: dict[str, int]):
     if len(capture):
         ax.plot(capture["n"], capture["capture"], "o-", color="tab:orange", label="capture")
         ax.plot(capture["n"], capture["hex_capture"], "s--", color="grey", label="hex")
-        ax.legend(fontsize=7)
+        ax.legend(fontsize=7, title="flat in N: the inner disks hold the mass",
+                  title_fontsize=7)
         ax.set_title(f"(c) capture probability, sigma = {capture['sigma_m'].iloc[0]:g} m",
                      fontsize=9)
     ax.set_xlabel("N (slots)")
@@ -146,9 +146,9 @@ def _parser():
                description="Time the default compact and capture layout searches over N "
                            "(near-pair NLPs from N = 201) and compare the layouts with the "
                            "hex layout and the density bound.")
-    p.add_argument("--compact-n", type=_sizes, default="250,300,400,500,600",
+    p.add_argument("--compact-n", type=_sizes, default="250,300,400,500,600,700,800,900",
                    help="compact sizes (comma-separated; empty: none)")
-    p.add_argument("--capture-n", type=_sizes, default="250,300",
+    p.add_argument("--capture-n", type=_sizes, default="250,300,400,500,600,800",
                    help="capture sizes (comma-separated; empty: none)")
     p.add_argument("--seed", type=nonnegative_int, default=0, help="layout seed")
     p.add_argument("--sigma", type=positive_float, default=5.0,

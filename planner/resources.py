@@ -55,10 +55,11 @@ MAX_STEPS = 1_000_000
 #: rest-to-rest makespan bound is an ``n x n`` assignment problem).
 MAX_LAYOUT_N = 2000
 #: Largest ``compact`` / ``capture`` NLP without ``--force``: the sizes whose default search
-#: (near-pair NLPs from n = 201, docs/model.md §8.5) was measured within about a minute on
-#: one core of a shared 2-core machine. Beyond them the IPOPT rounds grow quickly (compact
-#: n = 900: 139 s; capture, whose tighter tolerance costs more iterations, n = 400: 120 s).
-MAX_NLP_N = {"compact": 600, "capture": 300}
+#: (near-pair NLPs from n = 201, docs/model.md §8.5) was measured within about a minute here
+#: (``python -m analysis.nlp_scale``, seed 0, one core of the quiet 2-core machine: compact
+#: n = 250..900 in 1.3..35 s, capture n = 250..800 in 11..41 s, its compact seed included).
+#: Above them the rounds vary more: compact n = 1000 took 129 s (8 trust-region rounds).
+MAX_NLP_N = {"compact": 900, "capture": 800}
 
 
 @dataclass(frozen=True)
