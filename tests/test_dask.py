@@ -272,7 +272,10 @@ def test_an_interrupted_dask_run_resumes_with_only_the_missing_chunks(cluster, t
     line; kill -9 of the submitting process: its local cluster's workers end with it. Either
     way every stored part is whole and a rerun computes only the others."""
     out = tmp_path / "out"
-    algs, sizes, trials = ["hybrid", "pure-apf"], [5, 6, 7, 8], 2
+    # one slow chunk (pure APF at n = 150, about 2 s on numpy) keeps the run going after the
+    # first small part is stored, so the signal lands mid-run on a fast, quiet machine too (with
+    # n = 8 as the largest size the whole run could end before the signal)
+    algs, sizes, trials = ["hybrid", "pure-apf"], [5, 6, 7, 150], 2
     args = [sys.executable, "-m", "analysis.table1", "--trials", str(trials), "--sizes",
             ",".join(map(str, sizes)), "--algorithms", ",".join(algs), "--out", str(out),
             "--no-progress", "--scheduler", "local", "--dask-workers", "2"]
