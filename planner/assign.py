@@ -132,14 +132,7 @@ def min_sum_squares_assignment(starts, slots, *, method: str = "dense") -> np.nd
     (n,) ndarray of int
         UAV ``i`` goes to slot ``assignment[i]``.
     """
-    p = _points("starts", starts)
-    q = _points("slots", slots)
-    if p.shape[1] != q.shape[1]:
-        raise ValueError(f"starts and slots must have the same dimension, got {p.shape[1]} "
-                         f"and {q.shape[1]}")
-    if q.shape[0] < p.shape[0]:
-        raise ValueError(f"slots ({q.shape[0]}) must number at least the UAVs ({p.shape[0]})")
-    n, m = p.shape[0], q.shape[0]
+    p, q, n, m = _starts_and_slots(starts, slots)
     if method == "multiscale" or (method == "auto" and n == m >= MULTISCALE_FROM_N):
         return min_sum_squares_assignment_multiscale(p, q)
     if _use_sparse(method, n, m):
@@ -305,9 +298,9 @@ def _auction_kernel():
 SPARSE_GAP_REL = 1e-9
 
 
-def _starts_and_slots(starts, slots, k) -> tuple[np.ndarray, np.ndarray, int, int]:
-    """The checked inputs of the sparse solvers: ``(p, q, n, m)`` with ``n <= m`` UAVs and
-    slots of one dimension, and ``k`` a whole number >= 1."""
+def _starts_and_slots(starts, slots) -> tuple[np.ndarray, np.ndarray, int, int]:
+    """The checked inputs of the sparse solvers and bounds: ``(p, q, n, m)`` with ``n <= m``
+    UAVs and slots of one dimension."""
     p = _points("starts", starts)
     q = _points("slots", slots)
     if p.shape[1] != q.shape[1]:
@@ -316,9 +309,13 @@ def _starts_and_slots(starts, slots, k) -> tuple[np.ndarray, np.ndarray, int, in
     n, m = len(p), len(q)
     if m < n:
         raise ValueError(f"slots ({m}) must number at least the UAVs ({n})")
-    if isinstance(k, bool) or int(k) != k or k < 1:
-        raise ValueError(f"k must be an integer >= 1, got {k!r}")
     return p, q, n, m
+
+
+def _whole(name: str, value, minimum: int) -> None:
+    """Refuse ``value`` unless it is a whole number ``>= minimum`` (bools refused)."""
+    if isinstance(value, bool) or int(value) != value or value < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
 
 
 def min_sum_squares_assignment_sparse(starts, slots, *, k: int = SPARSE_K,
@@ -353,7 +350,8 @@ def min_sum_squares_assignment_sparse(starts, slots, *, k: int = SPARSE_K,
     ``levels`` (solves, the warm-start subsamples included) and ``fallback`` (``False`` or
     why the dense solver ran).
     """
-    p, q, n, m = _starts_and_slots(starts, slots, k)
+    p, q, n, m = _starts_and_slots(starts, slots)
+    _whole("k", k, 1)
     info = {} if info is None else info
     info.update(fallback=False, rounds=0, gap=0.0, bids=0, levels=0)
     out = _sos_sparse(p, q, int(k), info)
@@ -535,7 +533,8 @@ def min_sum_squares_assignment_multiscale(starts, slots, *, k: int = MULTISCALE_
     (the certified lower bound ``D`` on every assignment's cost, m^2). Spare slots (``m >
     n``) go to :func:`min_sum_squares_assignment_sparse`.
     """
-    p, q, n, m = _starts_and_slots(starts, slots, k)
+    p, q, n, m = _starts_and_slots(starts, slots)
+    _whole("k", k, 1)
     if isinstance(coarsest, bool) or int(coarsest) != coarsest or coarsest < 1:
         raise ValueError(f"coarsest must be an integer >= 1, got {coarsest!r}")
     info = {} if info is None else info
@@ -699,16 +698,8 @@ def bottleneck_distance_lower_bound(starts, slots, *, directions: int = 256,
     nearest : (n,) ndarray of float, m
         Each UAV's distance to its nearest slot.
     """
-    p = _points("starts", starts)
-    q = _points("slots", slots)
-    if p.shape[1] != q.shape[1]:
-        raise ValueError(f"starts and slots must have the same dimension, got {p.shape[1]} "
-                         f"and {q.shape[1]}")
-    n, m = len(p), len(q)
-    if m < n:
-        raise ValueError(f"slots ({m}) must number at least the UAVs ({n})")
-    if isinstance(directions, bool) or int(directions) != directions or directions < 0:
-        raise ValueError(f"directions must be an integer >= 0, got {directions!r}")
+    p, q, n, m = _starts_and_slots(starts, slots)
+    _whole("directions", directions, 0)
     chunk = int(chunk)
     if chunk < 1:
         raise ValueError(f"chunk must be >= 1, got {chunk}")

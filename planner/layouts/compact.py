@@ -101,10 +101,11 @@ def compact_search(n: int, hp, rng: np.random.Generator, counts: Counts,
     if hp is not None:
         guess = max(guess, hp[1] + 2.0 * guess)
     relaxed = [polish(relax(s, guess, hp), hp) for s in _seed_layouts(n, guess, hp, rng)]
-    if n >= NEAR_PAIRS_FROM_N:
+    large = n >= NEAR_PAIRS_FROM_N  # every seed is a hexagonal one (_seed_layouts)
+    if large:
         relaxed.append(polish(hex_unit(n, hp), hp))  # the hex layout as it is
     order = np.argsort([enclosing(p) for p in relaxed], kind="stable")
-    if near:  # start close: a near-pair round moves a disk at most TRUST_STEP
+    if large:  # start close: a near-pair round moves a disk at most TRUST_STEP
         relaxed = [squeeze(p, hp, _SQUEEZE_STEPS) if k in order[:counts.starts] else p
                    for k, p in enumerate(relaxed)]
         first = relaxed[order[0]]  # the result is never worse than the best seed

@@ -120,32 +120,19 @@ def compact_nlp(n: int, with_ground: bool, max_iter: int) -> Nlp:
 
 
 def compact_nlp_pairs(n: int, with_ground: bool, max_iter: int, pairs: np.ndarray) -> Nlp:
-    """The compact NLP with separation constraints for ``pairs`` only (module docstring)."""
-    return _cached_pairs("compact", n, with_ground, max_iter, pairs)
+    """The compact NLP with separation constraints for ``pairs`` only (module docstring);
+    built anew each time (rounds and hops rarely repeat a pair set)."""
+    return _compact_nlp(n, with_ground, max_iter, _pair_array(pairs))
 
 
 def capture_nlp_pairs(n: int, with_ground: bool, terms: int, max_iter: int,
                       pairs: np.ndarray) -> Nlp:
     """The capture NLP with separation constraints for ``pairs`` only (module docstring)."""
-    return _cached_pairs("capture", n, with_ground, (terms, max_iter), pairs)
+    return _capture_nlp(n, with_ground, terms, max_iter, _pair_array(pairs))
 
 
-_PAIR_CACHE: dict = {}
-_PAIR_CACHE_SIZE = 2  # consecutive rounds often keep their pair set
-
-
-def _cached_pairs(kind: str, n: int, with_ground: bool, extra, pairs: np.ndarray) -> Nlp:
-    pairs = np.ascontiguousarray(pairs, dtype=np.int64).reshape(-1, 2)
-    key = (kind, n, with_ground, extra, pairs.tobytes())
-    if key not in _PAIR_CACHE:
-        if kind == "compact":
-            nlp = _compact_nlp(n, with_ground, extra, pairs)
-        else:
-            nlp = _capture_nlp(n, with_ground, extra[0], extra[1], pairs)
-        _PAIR_CACHE[key] = nlp
-        while len(_PAIR_CACHE) > _PAIR_CACHE_SIZE:
-            _PAIR_CACHE.pop(next(iter(_PAIR_CACHE)))
-    return _PAIR_CACHE[key]
+def _pair_array(pairs: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(pairs, dtype=np.int64).reshape(-1, 2)
 
 
 def _compact_nlp(n: int, with_ground: bool, max_iter: int, pairs) -> Nlp:

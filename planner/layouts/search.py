@@ -281,16 +281,30 @@ def run_ipopt(nlp: Nlp, x0: np.ndarray, params: np.ndarray, best: Best, n: int,
               hp) -> tuple[np.ndarray | None, str]:
     """One IPOPT solve from ``x0``; the polished layout (or ``None`` if infeasible) and
     the IPOPT status. Counts the solve and its iterations in ``best``."""
-    sol = nlp.solver(x0=x0, p=params, lbg=nlp.lbg, ubg=nlp.ubg, lbx=nlp.lbx, ubx=nlp.ubx)
+    x, status = _solve(nlp, x0, params, nlp.lbx, nlp.ubx, best)
+    return _kept(x, n, hp, best), status
+
+
+def _solve(nlp: Nlp, x0: np.ndarray, params: np.ndarray, lbx: np.ndarray, ubx: np.ndarray,
+           best: Best) -> tuple[np.ndarray, str]:
+    """One IPOPT solve within ``lbx``/``ubx``, counted in ``best``: the solution vector and
+    the IPOPT status."""
+    sol = nlp.solver(x0=x0, p=params, lbg=nlp.lbg, ubg=nlp.ubg, lbx=lbx, ubx=ubx)
     stats = nlp.solver.stats()
     best.starts += 1
     best.iterations += int(stats["iter_count"])
     best.last_status = status = str(stats["return_status"])
-    pts = np.asarray(sol["x"], dtype=float).ravel()[:2 * n].reshape(n, 2)
+    return np.asarray(sol["x"], dtype=float).ravel(), status
+
+
+def _kept(x: np.ndarray, n: int, hp, best: Best) -> np.ndarray | None:
+    """The polished layout of solution vector ``x`` (counted feasible in ``best``), or
+    ``None`` if it is not finite or violates a constraint by more than ``FEAS_TOL``."""
+    pts = x[:2 * n].reshape(n, 2)
     if not np.all(np.isfinite(pts)) or violation(pts, hp) > FEAS_TOL:
-        return None, status
+        return None
     best.feasible += 1
-    return polish(pts, hp), status
+    return polish(pts, hp)
 
 
 def run_ipopt_near(build, x0: np.ndarray, params: np.ndarray, best: Best, n: int, hp,
@@ -308,35 +322,25 @@ def run_ipopt_near(build, x0: np.ndarray, params: np.ndarray, best: Best, n: int
     x = np.clip(np.asarray(x0, dtype=float).ravel(), lbx, ubx)
     status = "not solved"
     for _ in range(rounds):
-        pts = x[:2 * n].reshape(n, 2)
-        pairs = near_pairs(pts)
-        nlp = build(pairs)
+        pairs = near_pairs(x[:2 * n].reshape(n, 2))
         lo, hi = lbx.copy(), ubx.copy()
         lo[:2 * n] = np.maximum(lbx[:2 * n], x[:2 * n] - TRUST_STEP)
         hi[:2 * n] = np.minimum(ubx[:2 * n], x[:2 * n] + TRUST_STEP)
-        sol = nlp.solver(x0=x, p=params, lbg=nlp.lbg, ubg=nlp.ubg, lbx=lo, ubx=hi)
-        stats = nlp.solver.stats()
-        best.starts += 1
-        best.iterations += int(stats["iter_count"])
-        best.last_status = status = str(stats["return_status"])
+        iterations = best.iterations
+        new, status = _solve(build(pairs), x, params, lo, hi, best)
         if log is not None:
-            log.append((len(pairs), int(stats["iter_count"]), status,
-                        np.asarray(sol["x"], dtype=float).ravel()[:2 * n].reshape(n, 2)))
-        new = np.asarray(sol["x"], dtype=float).ravel()
+            log.append((len(pairs), best.iterations - iterations, status,
+                        new[:2 * n].reshape(n, 2).copy()))
         if not np.all(np.isfinite(new)):
             return None, status
         tol = 1e-7 * TRUST_STEP
-        on_bound = (((new <= lo + tol) & (lo > lbx)) | ((new >= hi - tol) & (hi < ubx)))
+        on_bound = ((new <= lo + tol) & (lo > lbx)) | ((new >= hi - tol) & (hi < ubx))
         x = new
         if status in CONVERGED and not on_bound[:2 * n].any():
             break
     else:
         best.last_status = status = ROUNDS_EXCEEDED
-    pts = x[:2 * n].reshape(n, 2)
-    if violation(pts, hp) > FEAS_TOL:
-        return None, status
-    best.feasible += 1
-    return polish(pts, hp), status
+    return _kept(x, n, hp, best), status
 
 
 def basin_hopping(best: Best, counts: Counts, clock: Clock, hop) -> None:
