@@ -13,40 +13,23 @@ threat arrives. The table holds no wall time: the same seed gives the same files
 
 from __future__ import annotations
 
-import argparse
-import math
 import time
 
-from planner.cli import (Parser, add_force_option, add_scenario_option, nonnegative_int,
-                         output_path, positive_float, positive_int, run_main, scenario_from)
+from planner.cli import (Parser, add_force_option, add_scenario_option, distinct_list,
+                         nonnegative_float, nonnegative_int, output_path, positive_float,
+                         positive_int, run_main, scenario_from)
 
 __all__ = ["main", "study", "plot"]
 
 
 def _ints(text: str) -> list[int]:
     """argparse type: distinct whole numbers >= 1, comma-separated."""
-    try:
-        vals = [int(v) for v in text.split(",") if v.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected comma-separated whole numbers, got "
-                                         f"{text!r}") from None
-    if not vals or min(vals) < 1 or len(set(vals)) != len(vals):
-        raise argparse.ArgumentTypeError(f"expected distinct whole numbers >= 1, got {text!r}")
-    return sorted(vals)
+    return sorted(distinct_list(text, "number", positive_int))
 
 
 def _times(text: str) -> list[float]:
     """argparse type: distinct finite times >= 0 s, comma-separated."""
-    try:
-        vals = [float(v) for v in text.split(",") if v.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected comma-separated times [s], got "
-                                         f"{text!r}") from None
-    if not vals or any(not math.isfinite(v) or v < 0 for v in vals) \
-            or len(set(vals)) != len(vals):
-        raise argparse.ArgumentTypeError(f"expected distinct finite times >= 0 s, got "
-                                         f"{text!r}")
-    return sorted(vals)
+    return sorted(distinct_list(text, "time", nonnegative_float))
 
 
 def study(scenario, n: int, lost, times, *, trials: int, seed: int = 0, sigma: float = 5.0,

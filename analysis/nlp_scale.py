@@ -24,22 +24,24 @@ import argparse
 import math
 import time
 
-from planner.cli import (Parser, add_force_option, add_scenario_option, nonnegative_int,
-                         output_path, positive_float, run_main, scenario_from)
+from planner.cli import (Parser, add_force_option, add_scenario_option, distinct_list,
+                         nonnegative_int, output_path, positive_float, positive_int, run_main,
+                         scenario_from)
 
 __all__ = ["main", "study", "plot"]
 
 
+def _size(text: str) -> int:
+    """argparse type: a layout size >= 2."""
+    n = positive_int(text)
+    if n < 2:
+        raise argparse.ArgumentTypeError(f"must be >= 2, got {n}")
+    return n
+
+
 def _sizes(text: str) -> list[int]:
     """argparse type: distinct layout sizes >= 2, comma-separated (may be empty)."""
-    try:
-        vals = [int(v) for v in text.split(",") if v.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected comma-separated whole numbers, got "
-                                         f"{text!r}") from None
-    if any(v < 2 for v in vals) or len(set(vals)) != len(vals):
-        raise argparse.ArgumentTypeError(f"expected distinct whole numbers >= 2, got {text!r}")
-    return sorted(vals)
+    return sorted(distinct_list(text, "size", _size, allow_empty=True))
 
 
 def study(scenario, sizes: dict[str, list[int]], *, seed: int = 0, sigma: float = 5.0,
@@ -52,6 +54,7 @@ def study(scenario, sizes: dict[str, list[int]], *, seed: int = 0, sigma: float 
     from planner.layouts import nlp
     from planner.layouts.base import altitude_halfplane
     from planner.layouts.lattice import hex_layout
+    from planner.layouts.seeds import NEAR_PAIRS_FROM_N
     from planner.model.geometry import capture_prob
     from planner.model.rng import layout_rng
 
@@ -72,7 +75,7 @@ def study(scenario, sizes: dict[str, list[int]], *, seed: int = 0, sigma: float 
             res = nlp.solve_capture(n, r, sigma, rng=rng, halfplane=hp)
         wall = time.perf_counter() - t0
         slots = res.slots
-        row = {"method": method, "n": n, "near_pairs": n >= 201, "wall_s": wall,
+        row = {"method": method, "n": n, "near_pairs": n >= NEAR_PAIRS_FROM_N, "wall_s": wall,
                "solves": res.starts, "iterations": res.iterations, "hops": res.hops,
                "status": res.status, "success": res.success,
                "closest_over_2r": float(pdist(slots).min()) / (2.0 * r)}
@@ -107,7 +110,10 @@ def plot(df, path, *, caps: dict[str, int]):
             ax.axvline(caps[method], color=colours[method], ls=":", lw=1.2,
                        label=f"{method} cap (n = {caps[method]})")
     ax.axhline(60.0, color="grey", ls="--", lw=1, label="one minute")
-    ax.axvline(200.5, color="black", lw=0.8, alpha=0.5, label="near pairs from N = 201")
+    from planner.layouts.seeds import NEAR_PAIRS_FROM_N
+
+    ax.axvline(NEAR_PAIRS_FROM_N - 0.5, color="black", lw=0.8, alpha=0.5,
+               label=f"near pairs from N = {NEAR_PAIRS_FROM_N}")
     ax.set_xlabel("N (slots)")
     ax.set_ylabel("wall time of the default search [s]")
     ax.set_title("(a) one layout search, this machine", fontsize=9)

@@ -49,8 +49,8 @@ from pathlib import Path
 
 from analysis.experiment.scheduler import add_scheduler_options, scheduler_from
 from analysis.paper import CITATION
-from planner.cli import (Parser, add_scenario_option, nonnegative_int, output_path,
-                         positive_int, run_main, scenario_from)
+from planner.cli import (Parser, add_scenario_option, distinct_list, nonnegative_int,
+                         output_path, positive_int, run_main, scenario_from)
 from planner.io import atomic_write, write_text
 
 __all__ = ["main", "compare", "format_table", "format_extra", "format_barrier", "FIGURE9_N",
@@ -157,18 +157,8 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def _distinct_list(text: str, what: str, parse) -> tuple:
-    items = [t.strip() for t in str(text).split(",") if t.strip()]
-    if not items:
-        raise argparse.ArgumentTypeError(f"must list at least one {what}")
-    values = tuple(parse(t) for t in items)
-    if len(set(values)) != len(values):
-        raise argparse.ArgumentTypeError(f"must not repeat a {what}, got {text!r}")
-    return values
-
-
 def _sizes(text: str) -> tuple[int, ...]:
-    return _distinct_list(text, "swarm size", positive_int)
+    return distinct_list(text, "swarm size", positive_int)
 
 
 def _algorithms(text: str) -> tuple:
@@ -180,7 +170,7 @@ def _algorithms(text: str) -> tuple:
         except ValueError as exc:
             raise argparse.ArgumentTypeError(str(exc)) from None
 
-    return _distinct_list(text, "algorithm", parse)
+    return distinct_list(text, "algorithm", parse)
 
 
 @dataclass(frozen=True)

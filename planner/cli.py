@@ -121,6 +121,19 @@ def nonnegative_float(text: str) -> float:
     return value
 
 
+def distinct_list(text: str, what: str, parse, *, allow_empty: bool = False) -> tuple:
+    """argparse helper: the comma-separated items of ``text``, each read by ``parse`` (an
+    argparse type such as :func:`positive_int`), none repeated; at least one unless
+    ``allow_empty``."""
+    items = [t.strip() for t in str(text).split(",") if t.strip()]
+    if not items and not allow_empty:
+        raise argparse.ArgumentTypeError(f"must list at least one {what}")
+    values = tuple(parse(t) for t in items)
+    if len(set(values)) != len(values):
+        raise argparse.ArgumentTypeError(f"must not repeat a {what}, got {text!r}")
+    return values
+
+
 def add_force_option(parser: argparse.ArgumentParser) -> None:
     """``--force``: run past the work caps of :mod:`planner.resources` (never past memory)."""
     parser.add_argument(
