@@ -141,10 +141,9 @@ def _capture_search(n: int, r: float, sigma: float, hp, coefficients: np.ndarray
     box = reach + 2.0 * sigma / r + 2.0
     lbx, ubx = np.full(2 * n, -box), np.full(2 * n, box)
     if near:
-        def build(pairs):
-            nlp = capture_nlp_pairs(n, hp is not None, len(coefficients),
-                                    counts.max_ipopt_iter, pairs)
-            return replace(nlp, lbx=lbx, ubx=ubx)
+        def build(pairs):  # run_ipopt_near sets the variable bounds of every round
+            return capture_nlp_pairs(n, hp is not None, len(coefficients),
+                                     counts.max_ipopt_iter, pairs)
 
         def ipopt(x0):
             return search.run_ipopt_near(build, x0, params, best, n, hp, lbx, ubx)
