@@ -20,7 +20,7 @@ import sys
 from pathlib import Path
 from typing import Callable
 
-__all__ = ["UsageError", "Parser", "run_main", "positive_int", "nonnegative_int",
+__all__ = ["UsageError", "Parser", "HelpFormatter", "run_main", "positive_int", "nonnegative_int",
            "positive_float", "nonnegative_float", "add_scenario_option", "add_force_option",
            "scenario_from", "output_path", "emit"]
 
@@ -29,12 +29,25 @@ class UsageError(Exception):
     """A bad command-line argument: reported as one ``error:`` line, exit status 2."""
 
 
+class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """``--help`` with each option's default said once: ``(default: X)`` is appended only
+    when the option has a default worth stating (not ``None``, not an on/off flag's
+    ``False``) and its help does not state the default itself (the word "default")."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:  # argparse hook
+        text = action.help or ""
+        if action.default is None or action.nargs == 0 or "default" in text.lower():
+            return text
+        return super()._get_help_string(action)
+
+
 class Parser(argparse.ArgumentParser):
     """An ``ArgumentParser`` whose errors raise :class:`UsageError` instead of printing the
-    usage block and exiting."""
+    usage block and exiting, and whose ``--help`` states each default once
+    (:class:`HelpFormatter`)."""
 
     def __init__(self, *args, **kwargs) -> None:
-        kwargs.setdefault("formatter_class", argparse.ArgumentDefaultsHelpFormatter)
+        kwargs.setdefault("formatter_class", HelpFormatter)
         super().__init__(*args, **kwargs)
 
     def error(self, message: str):  # argparse hook

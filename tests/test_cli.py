@@ -4,6 +4,7 @@ every entry point."""
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 
@@ -225,3 +226,44 @@ def test_ctrl_c_is_one_line_and_status_130(capsys):
     assert run_main(Parser(prog="x"), body, []) == 130
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("interrupted") and "Traceback" not in err
+
+
+HELP_CLIS = ("planner.solve", "planner.simulate", "analysis.table1", "analysis.compare",
+             "analysis.bench", "analysis.safety_study", "analysis.faults_study",
+             "analysis.sensitivity", "analysis.records_check", "analysis.nlp_scale",
+             "analysis.figures.coverage_time")
+
+
+def _help_entries(text: str) -> list[str]:
+    """The options block of a ``--help`` text, one whitespace-normalised entry per option."""
+    body = text.split("\noptions:\n", 1)[1]
+    return [" ".join(e.split()) for e in re.split(r"\n  (?=-)", "\n" + body) if e.strip()]
+
+
+@pytest.mark.parametrize("module", HELP_CLIS)
+def test_help_states_each_default_once(module, capsys):
+    """Every option's default is said at most once, never as ``(default: None)`` or an on/off
+    flag's ``(default: False)``, and not appended where the help already says it."""
+    import importlib
+
+    assert importlib.import_module(module).main(["--help"]) == 0
+    entries = _help_entries(capsys.readouterr().out)
+    assert len(entries) > 3
+    for entry in entries:
+        assert "(default: None)" not in entry and "(default: False)" not in entry, entry
+        assert entry.lower().count("default") <= 1, entry
+
+
+def test_help_formatter_appends_a_real_default_only():
+    from planner.cli import Parser
+
+    p = Parser(prog="x")
+    p.add_argument("--a", type=int, default=3, help="count")
+    p.add_argument("--b", default=None, help="path")
+    p.add_argument("--c", type=int, default=7, help="size (default 7, or the plan's)")
+    p.add_argument("--d", action="store_true", help="flag")
+    entries = dict(e.split(" ", 1) for e in _help_entries(p.format_help()))
+    assert entries["--a"] == "A count (default: 3)"
+    assert entries["--b"] == "B path"
+    assert entries["--c"] == "C size (default 7, or the plan's)"
+    assert entries["--d"] == "flag"
