@@ -116,3 +116,48 @@ def test_bad_arguments_raise():
         run_experiment(["hybrid"], [0], 1, 0, progress=False)
     with pytest.raises(ValueError, match="trials"):
         run_experiment(["hybrid"], [5], 0, 0, progress=False)
+
+
+# ------------------------------------------------------------------------------ store keys
+def test_store_key_follows_the_source_not_version_numbers(monkeypatch):
+    """The part and layout key is built from the source digest of the code that computes a
+    chunk: a change there gives a new key; the hand-raised version constants do not enter."""
+    from analysis.experiment import store
+    from planner import provenance
+    from planner.executor import engine
+    from planner.layouts import search
+
+    sc = Scenario()
+    keys = {a: store.digest(a, sc, 0) for a in Algorithm}
+    monkeypatch.setattr(engine, "EXECUTOR_VERSION", engine.EXECUTOR_VERSION + 100)
+    monkeypatch.setattr(search, "SEARCH_VERSION", search.SEARCH_VERSION + 100)
+    assert {a: store.digest(a, sc, 0) for a in Algorithm} == keys
+    real = provenance.source_digest
+    assert real(*store.STORE_SOURCES) != real()  # the store's own package is in it
+    monkeypatch.setattr(provenance, "source_digest", lambda *modules: "0123456789abcdef")
+    changed = {a: store.digest(a, sc, 0) for a in Algorithm}
+    assert all(changed[a] != keys[a] for a in Algorithm)
+
+
+def test_a_part_stored_under_another_source_digest_is_not_reused(tmp_path, monkeypatch,
+                                                                caplog):
+    import logging
+
+    from analysis.experiment import store
+    from planner import provenance
+
+    kw = dict(out_dir=tmp_path, progress=False, workers=1, chunk_trials=2)
+    first = run_experiment(["hybrid"], [5], 2, 0, **kw)
+    assert first.attrs["chunks_computed"] == 1
+    (old,) = (tmp_path / "parts").glob("hybrid_*.parquet")
+    monkeypatch.setattr(provenance, "source_digest", lambda *modules: "0123456789abcdef")
+    key = store.digest(Algorithm.HYBRID, Scenario(), 0)
+    new = store.part_path(tmp_path / "parts", Algorithm.HYBRID, 5, 0, 2, key)
+    assert new != old
+    new.write_bytes(old.read_bytes())  # the old part under the new name: its header says no
+    with caplog.at_level(logging.WARNING, logger="analysis.experiment.store"):
+        again = run_experiment(["hybrid"], [5], 2, 0, **kw)
+    assert (again.attrs["chunks_loaded"], again.attrs["chunks_computed"]) == (0, 1)
+    assert any(str(new) in r.getMessage() and "config digest" in r.getMessage()
+               for r in caplog.records)
+    pd.testing.assert_frame_equal(_untimed(again), _untimed(first))

@@ -62,11 +62,8 @@ def _forge(path: Path, df: pd.DataFrame, *, algorithm="hybrid", start=0, stop=2)
     """Rewrite ``path`` with ``df`` and a header that matches ``df`` (a forger who knows the
     format: only the schema and value checks can catch it)."""
     a = Algorithm(algorithm)
-    table = pa.Table.from_pandas(df, preserve_index=False)
-    head = store._header(df, a, 5, start, stop, SEED, store.digest(a, Scenario(), SEED))
-    table = table.replace_schema_metadata({**table.schema.metadata,
-                                           store.META_KEY: json.dumps(head).encode()})
-    pq.write_table(table, path)
+    store.write_frame(df, path, store.part_header(a, 5, start, stop, SEED,
+                                                  store.digest(a, Scenario(), SEED)))
 
 
 def _keep_header(path: Path, df: pd.DataFrame) -> None:

@@ -5,14 +5,18 @@ per-chunk locks that let several runners share one ``--out``.
 Names
 -----
 A part is named ``<algorithm>_n<N>_t<start>-<stop>_<digest>.parquet``; the digest covers the
-format version, the executor and search versions, the algorithm, the seed, the scenario, the
-motion law's parameters and, for a planned algorithm, the layout search's budget. A layout
-cache is ``layout_<algorithm>_n<N>_<digest>.npz``.
+file format version, the source of the code that computes a chunk
+(:func:`planner.provenance.source_digest` of :data:`STORE_SOURCES`: the simulation, the
+metrics and this package), the algorithm, the seed, the scenario, the motion law's
+parameters and, for a planned algorithm, the layout search's budget. No hand-raised version
+number enters it, so an edit to that code cannot leave a stale part behind. A layout cache
+is ``layout_<algorithm>_n<N>_<digest>.npz``.
 
 A part cannot be poisoned
 -------------------------
-Every part carries, in its own Parquet key-value metadata (key ``swarmbarrier``), a JSON
-header: ``format_version``, the config ``digest``, ``algorithm``, ``n``, ``start``, ``stop``,
+A part is a frame file of :mod:`analysis.experiment.frames` (the container every stored
+frame of the project uses): its Parquet key-value metadata holds a JSON header with
+``format_version``, the config ``digest``, ``algorithm``, ``n``, ``start``, ``stop``,
 ``seed``, the ``schema`` (column names and dtypes, in order) and ``sha256``, a checksum of the
 data. :func:`load_part` trusts a part only if
 
@@ -32,14 +36,6 @@ Anything else is reported with one warning naming the file and the reason, and t
 recomputed and rewritten. The same checks run before a part is written, so the store never
 holds a part its reader would reject.
 
-Why the checksum sits in the Parquet metadata, over the decoded columns: a part and its
-checksum are then one file, written by one atomic ``os.replace``
-(:func:`planner.io.atomic_write`), so no crash can leave a part beside a stale or missing
-sidecar, and a part copied elsewhere keeps its header. A checksum of the Parquet bytes cannot
-live inside those bytes; a checksum of the decoded values (name, dtype and raw bytes of every
-column, :func:`data_sha256`) does not depend on the compression or the pyarrow version, and
-it checks what the experiment actually uses. Parquet's own structure catches truncation.
-
 The layout cache (``.npz``) holds the slots, the solve time and the same kind of header
 (digest, algorithm, ``n``, checksum); a cache that does not load or does not match — a
 truncated zip raises ``BadZipFile`` — is recomputed with a warning, never raised.
@@ -58,7 +54,6 @@ still holding it; a taker checks that the file it locked is still the one at the
 from __future__ import annotations
 
 import hashlib
-import io
 import json
 import logging
 import os
@@ -68,7 +63,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from analysis.experiment.frames import (META_KEY, BadPart, check_schema, data_sha256,
+                                        read_frame, write_frame)
 from baselines.registry import Algorithm, make_law
+from planner import provenance
 from planner.io import atomic_write
 from planner.model.scenario import Scenario
 
@@ -77,14 +75,19 @@ try:  # POSIX
 except ImportError:  # pragma: no cover - not POSIX: no locking between runners
     fcntl = None
 
-__all__ = ["FORMAT_VERSION", "META_KEY", "BadPart", "digest", "part_path", "expected_columns",
-           "data_sha256", "check_rows", "load_part", "write_part", "write_parquet",
-           "load_layout", "save_layout", "ChunkLock", "lock_chunk", "remove_leftovers"]
+__all__ = ["FORMAT_VERSION", "META_KEY", "STORE_SOURCES", "BadPart", "digest", "part_path",
+           "part_header", "expected_columns", "data_sha256", "check_rows", "load_part",
+           "write_part", "write_frame", "read_frame", "write_parquet", "load_layout",
+           "save_layout", "ChunkLock", "lock_chunk", "remove_leftovers"]
 
 log = logging.getLogger(__name__)
 
-FORMAT_VERSION = 4  # bump when the row schema, the file format or the trial streams change
-META_KEY = b"swarmbarrier"  # Parquet key-value metadata key of a part's header
+#: The file format of parts and layout caches (their header fields and key columns): bump
+#: when it changes. What the numbers are computed by is in the digest (STORE_SOURCES).
+FORMAT_VERSION = 4
+#: The modules whose source a chunk's numbers depend on: the simulation and the metrics,
+#: and this package (how a chunk is simulated, its timing columns, its checks).
+STORE_SOURCES = (*provenance.RESULT_SOURCES, "analysis.experiment")
 
 _KEY_DTYPES = {"algorithm": "string", "n": "int64", "trial": "int64", "seed": "string"}
 _EXTRA_COLUMNS = ("layout_s", "assign_s")
@@ -98,24 +101,20 @@ _ALWAYS_DEFINED = ("voronoi_reference_m2", "wall_s", "cpu_s", "layout_s", "assig
 _SIGNED = ("min_altitude_m",)
 
 
-class BadPart(ValueError):
-    """A part or layout cache that must not be used; the message is the reason."""
-
-
 def _layout_config(algorithm: Algorithm) -> str:
-    """What a planned algorithm's layout depends on beyond scenario and seed."""
+    """What a planned algorithm's layout depends on beyond scenario, seed and source."""
     if algorithm is Algorithm.PLANNED_COMPACT:
-        from planner.layouts.search import SEARCH_VERSION, SearchBudget
+        from planner.layouts.search import SearchBudget
 
-        return f"{SEARCH_VERSION}:{SearchBudget()!r}"
+        return repr(SearchBudget())
     return ""
 
 
 def digest(algorithm: Algorithm, scenario: Scenario, seed: int) -> str:
-    """Digest of everything a chunk's numbers depend on, for part and cache names."""
-    from planner.executor.engine import EXECUTOR_VERSION
-
-    doc = {"version": FORMAT_VERSION, "executor": EXECUTOR_VERSION,
+    """Digest of everything a chunk's numbers depend on, for part and cache names: the
+    file format, the source of :data:`STORE_SOURCES`, the algorithm and its law, the seed,
+    the scenario and (compact layouts) the search budget."""
+    doc = {"format": FORMAT_VERSION, "source": provenance.source_digest(*STORE_SOURCES),
            "algorithm": algorithm.value, "seed": int(seed),
            "scenario": scenario.fields_dict(), "law": repr(make_law(algorithm)),
            "layout": _layout_config(algorithm)}
@@ -126,6 +125,14 @@ def digest(algorithm: Algorithm, scenario: Scenario, seed: int) -> str:
 def part_path(parts: Path, algorithm: Algorithm, n: int, start: int, stop: int,
               key: str) -> Path:
     return parts / f"{algorithm.value}_n{n}_t{start}-{stop}_{key}.parquet"
+
+
+def part_header(algorithm: Algorithm, n: int, start: int, stop: int, seed: int,
+                key: str) -> dict:
+    """The identity fields of a part's header (:func:`write_frame` adds schema and
+    checksum)."""
+    return {"format_version": FORMAT_VERSION, "digest": key, "algorithm": algorithm.value,
+            "n": int(n), "start": int(start), "stop": int(stop), "seed": int(seed)}
 
 
 # ----------------------------------------------------------------------------- schema
@@ -141,55 +148,8 @@ def expected_columns() -> dict[str, str]:
     return cols
 
 
-def _kind(series: pd.Series) -> str:
-    if pd.api.types.is_string_dtype(series.dtype) and not pd.api.types.is_bool_dtype(
-            series.dtype):
-        return "string"
-    return str(series.dtype)
-
-
-def _schema_of(df: pd.DataFrame) -> dict[str, str]:
-    return {str(c): _kind(df[c]) for c in df.columns}
-
-
-def data_sha256(df: pd.DataFrame) -> str:
-    """Checksum of a frame's decoded contents: every column's name, kind and values (raw
-    little-endian bytes of numbers, UTF-8 of strings), in column order. Independent of how
-    the Parquet file encodes or compresses them."""
-    h = hashlib.sha256()
-    for name in df.columns:
-        s = df[name]
-        kind = _kind(s)
-        h.update(json.dumps([str(name), kind, len(s)]).encode())
-        if kind == "string":
-            h.update(json.dumps([None if pd.isna(v) else str(v) for v in s]).encode())
-        else:
-            values = np.ascontiguousarray(s.to_numpy())
-            h.update(values.astype(values.dtype.newbyteorder("<"), copy=False).tobytes())
-    return h.hexdigest()
-
-
-def _check_schema(df: pd.DataFrame) -> None:
-    want, got = expected_columns(), _schema_of(df)
-    missing = [c for c in want if c not in got]
-    if missing:
-        raise BadPart(f"missing column(s) {', '.join(missing)}")
-    extra = [c for c in got if c not in want]
-    if extra:
-        raise BadPart(f"unexpected column(s) {', '.join(extra)}")
-    if list(got) != list(want):
-        raise BadPart("columns out of order")
-    wrong = [f"{c} is {got[c]}, expected {want[c]}" for c in want if got[c] != want[c]]
-    if wrong:
-        raise BadPart("wrong dtype: " + "; ".join(wrong))
-
-
-def check_rows(df: pd.DataFrame, algorithm: Algorithm, n: int, start: int, stop: int,
-               seed: int) -> None:
-    """Raise :class:`BadPart` unless ``df`` is exactly the rows of trials ``start .. stop-1``
-    of ``(algorithm, n)`` under ``seed``, with the schema of :func:`expected_columns` and every
-    value in range."""
-    _check_schema(df)
+def _check_keys(df: pd.DataFrame, algorithm: Algorithm, n: int, start: int, stop: int,
+                seed: int) -> None:
     trials = np.arange(start, stop)
     if len(df) != len(trials):
         raise BadPart(f"{len(df)} rows, expected {len(trials)} (trials {start}..{stop - 1})")
@@ -201,76 +161,44 @@ def check_rows(df: pd.DataFrame, algorithm: Algorithm, n: int, start: int, stop:
         raise BadPart(f"n column is not {n}")
     if list(df["seed"]) != [f"{seed}:{n}:{k}" for k in trials]:
         raise BadPart(f"seed column is not the streams {seed}:{n}:k")
-    for name, kind in expected_columns().items():
-        if kind != "float64":
-            continue
-        v = df[name].to_numpy(dtype=float)
-        nan = np.isnan(v)
-        if np.isinf(v).any():
-            raise BadPart(f"{name} holds an infinite value")
-        if name in _ALWAYS_DEFINED or name in _COUNTS or name in _PER_UAV_COUNTS:
-            if nan.any():
-                raise BadPart(f"{name} holds NaN")
-        x = v[~nan]
-        if name in _SIGNED:
-            continue
-        bad = None
-        if (x < 0).any():
-            bad = f"{name} = {float(x[x < 0][0])!r} < 0"
-        elif name.endswith("_pct") and (x > 100).any():
-            bad = f"{name} = {float(x[x > 100][0])!r} outside [0, 100] %"
-        elif (name in _COUNTS or name in _PER_UAV_COUNTS) and (x != np.round(x)).any():
-            bad = f"{name} is not a whole count"
-        elif name in _PER_UAV_COUNTS and (x > n).any():
-            bad = f"{name} = {float(x[x > n][0])!r} exceeds n = {n}"
-        elif name == "safety_filter" and not np.isin(x, (0.0, 1.0)).all():
-            bad = f"{name} is not 0 or 1"
-        if bad:
-            raise BadPart(bad)
 
 
-def _header(df: pd.DataFrame, algorithm: Algorithm, n: int, start: int, stop: int, seed: int,
-            key: str) -> dict:
-    return {"format_version": FORMAT_VERSION, "digest": key, "algorithm": algorithm.value,
-            "n": int(n), "start": int(start), "stop": int(stop), "seed": int(seed),
-            "schema": [[c, k] for c, k in _schema_of(df).items()], "sha256": data_sha256(df)}
+def _range_problem(name: str, v: np.ndarray, n: int) -> str | None:
+    nan = np.isnan(v)
+    if np.isinf(v).any():
+        return f"{name} holds an infinite value"
+    if name in _ALWAYS_DEFINED or name in _COUNTS or name in _PER_UAV_COUNTS:
+        if nan.any():
+            return f"{name} holds NaN"
+    x = v[~nan]
+    if name in _SIGNED:
+        return None
+    if (x < 0).any():
+        return f"{name} = {float(x[x < 0][0])!r} < 0"
+    if name.endswith("_pct") and (x > 100).any():
+        return f"{name} = {float(x[x > 100][0])!r} outside [0, 100] %"
+    if (name in _COUNTS or name in _PER_UAV_COUNTS) and (x != np.round(x)).any():
+        return f"{name} is not a whole count"
+    if name in _PER_UAV_COUNTS and (x > n).any():
+        return f"{name} = {float(x[x > n][0])!r} exceeds n = {n}"
+    if name == "safety_filter" and not np.isin(x, (0.0, 1.0)).all():
+        return f"{name} is not 0 or 1"
+    return None
 
 
-def _parse_part(data: bytes, algorithm: Algorithm, n: int, start: int, stop: int, seed: int,
-                key: str) -> pd.DataFrame:
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    try:
-        meta = pq.read_metadata(pa.BufferReader(data)).metadata or {}
-        df = pd.read_parquet(io.BytesIO(data))
-    except Exception as exc:  # noqa: BLE001 — any unreadable file is a bad part
-        raise BadPart(f"unreadable ({type(exc).__name__}: {exc})") from None
-    if META_KEY not in meta:
-        raise BadPart("no swarmbarrier header (foreign file, or rewritten by another tool)")
-    try:
-        head = json.loads(meta[META_KEY])
-    except ValueError:
-        raise BadPart("corrupt swarmbarrier header") from None
-    if not isinstance(head, dict):
-        raise BadPart("corrupt swarmbarrier header")
-    if head.get("format_version") != FORMAT_VERSION:
-        raise BadPart(f"format version {head.get('format_version')!r}, expected "
-                      f"{FORMAT_VERSION}")
-    if head.get("digest") != key:
-        raise BadPart(f"config digest {head.get('digest')!r}, expected {key!r} (a part of "
-                      "another configuration)")
-    chunk = {"algorithm": algorithm.value, "n": n, "start": start, "stop": stop, "seed": seed}
-    for field, value in chunk.items():
-        if head.get(field) != value:
-            raise BadPart(f"header {field} is {head.get(field)!r}, expected {value!r}")
-    _check_schema(df)
-    if head.get("schema") != [[c, k] for c, k in expected_columns().items()]:
-        raise BadPart("header schema is not the current row schema")
-    if head.get("sha256") != data_sha256(df):
-        raise BadPart("checksum mismatch (data changed after it was written)")
-    check_rows(df, algorithm, n, start, stop, seed)
-    return df
+def check_rows(df: pd.DataFrame, algorithm: Algorithm, n: int, start: int, stop: int,
+               seed: int) -> None:
+    """Raise :class:`BadPart` unless ``df`` is exactly the rows of trials ``start .. stop-1``
+    of ``(algorithm, n)`` under ``seed``, with the schema of :func:`expected_columns` and every
+    value in range."""
+    columns = expected_columns()
+    check_schema(df, columns)
+    _check_keys(df, algorithm, n, start, stop, seed)
+    for name, kind in columns.items():
+        if kind == "float64":
+            bad = _range_problem(name, df[name].to_numpy(dtype=float), n)
+            if bad:
+                raise BadPart(bad)
 
 
 def load_part(path: Path, algorithm: Algorithm, n: int, start: int, stop: int, seed: int,
@@ -278,17 +206,15 @@ def load_part(path: Path, algorithm: Algorithm, n: int, start: int, stop: int, s
     """A stored part if it passes every check of this module, else None (with a warning
     naming the file and the reason; None without warning when there is no file)."""
     try:
-        data = Path(path).read_bytes()
+        df = read_frame(path, part_header(algorithm, n, start, stop, seed, key),
+                        columns=expected_columns())
+        check_rows(df, algorithm, n, start, stop, seed)
     except FileNotFoundError:
         return None
-    except OSError as exc:
-        log.warning("recomputing part %s: unreadable (%s)", path, exc)
-        return None
-    try:
-        return _parse_part(data, algorithm, n, start, stop, seed, key)
     except BadPart as exc:
         log.warning("recomputing part %s: %s", path, exc)
         return None
+    return df
 
 
 def write_part(df: pd.DataFrame, path: Path, algorithm: Algorithm, n: int, start: int,
@@ -300,18 +226,11 @@ def write_part(df: pd.DataFrame, path: Path, algorithm: Algorithm, n: int, start
     BadPart
         ``df`` fails the checks (a bug in the computation, not in the store).
     """
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
     try:
         check_rows(df, algorithm, n, start, stop, seed)
     except BadPart as exc:
         raise BadPart(f"refusing to store chunk {path.name}: {exc}") from None
-    table = pa.Table.from_pandas(df, preserve_index=False)
-    head = json.dumps(_header(df, algorithm, n, start, stop, seed, key), sort_keys=True)
-    table = table.replace_schema_metadata({**(table.schema.metadata or {}),
-                                           META_KEY: head.encode()})
-    return atomic_write(path, lambda p: pq.write_table(table, p), suffix=".parquet")
+    return write_frame(df, path, part_header(algorithm, n, start, stop, seed, key))
 
 
 def write_parquet(df: pd.DataFrame, path: Path) -> Path:
