@@ -1,6 +1,6 @@
 """The executor's step for ONE trial as plain Python loops over UAVs and pairs.
 
-This is the "same work in plain Python" reference of ``python -m analysis.bench`` (issue 11):
+This is the "same work in plain Python" reference of ``python -m analysis.bench``:
 the hybrid law of :class:`planner.executor.laws.HybridLaw` flown in the paper's two-phase
 deployment, written with ``math`` on Python floats and lists, one UAV or one pair at a time,
 with the same equations and in the same order as the batched numpy code:
@@ -20,6 +20,13 @@ with the same equations and in the same order as the batched numpy code:
   over the polar-grid candidates with their clearances;
 - the continuous-time pair tally (:mod:`planner.executor.safety`) and the kinematic audit
   (:mod:`planner.executor.audit`).
+
+The step is split into stage functions that mirror the numpy executor's stages one to one,
+each naming its counterpart: the law's in :mod:`analysis.loop_law`, the limiter's in
+:mod:`analysis.loop_limiter`, and here :func:`step` (``engine._step``), the deployment stages
+:func:`initial_state`, :func:`trigger`, :func:`arrivals`, :func:`ready_queue`,
+:func:`advance`, the tally :func:`start_tally`, :func:`tally_step` and the audit
+:func:`start_audit`, :func:`audit_step`.
 
 Random numbers are drawn from the trial's generator exactly as
 :func:`planner.executor.engine.run` draws them (starts, tie-break vectors, then the law's
@@ -41,13 +48,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.executor.laws import HybridLaw, Reachability
-from planner.executor.limiter import ARRIVE_BRAKE_FRACTION, FILTER_MARGIN_M
+from analysis.loop_law import desired_velocity, dot, norm, pair_geometry
+from analysis.loop_limiter import limit_velocity
+from planner.executor.deployment import DeployRules
+from planner.executor.laws import HybridLaw
 from planner.executor.state import Status
 from planner.layouts.lattice import PolarGrid
 from planner.model.scenario import Scenario
 
-__all__ = ["LoopResult", "run_loop"]
+__all__ = ["LoopResult", "run_loop", "LoopRules", "LoopSwarm", "LoopTally", "LoopAudit",
+           "initial_state", "trigger", "arrivals", "ready_queue", "advance", "start_tally",
+           "tally_step", "start_audit", "audit_step", "step"]
 
 _CHUNK = 64  # as planner.executor.engine._CHUNK
 _LANDED_M = 1e-9  # as planner.executor.deployment.LANDED_M
@@ -75,75 +86,241 @@ class LoopResult:
     steps: int
 
 
-# ------------------------------------------------------------------ small vector helpers
-def _norm(a) -> float:
-    return math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
+@dataclass(frozen=True)
+class LoopRules:
+    """The deployment constants as Python floats and lists. Counterpart:
+    :class:`planner.executor.deployment.DeployRules`."""
+
+    t1: list
+    normal: list
+    plane_tolerance: float
+    dt: float
+    candidates: list
+    safe2: float
+
+    @classmethod
+    def of(cls, scenario: Scenario, grid: PolarGrid | None = None) -> "LoopRules":
+        rules = DeployRules.of(scenario, grid)
+        return cls(t1=[float(x) for x in rules.t1], normal=[float(x) for x in rules.normal],
+                   plane_tolerance=rules.plane_tolerance, dt=rules.dt,
+                   candidates=[list(map(float, c)) for c in rules.candidates],
+                   safe2=rules.safe2)
 
 
-def _dot(a, b) -> float:
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+@dataclass
+class LoopSwarm:
+    """One trial's state, lists of ``n`` (updated in place by the stages). Counterpart:
+    :class:`planner.executor.state.SwarmState`."""
+
+    pos: list
+    vel: list
+    status: list
+    target: list
+    assign_step: list
+    hover_step: list
+    trigger_step: int
+    clearance2: list
+
+    def settled(self) -> bool:
+        """Every UAV hovers at rest. Counterpart: ``SwarmState.settled``."""
+        return all(s == HOVERING for s in self.status) and not any(any(v) for v in self.vel)
 
 
-def _braking_length(s: float, brake: float, dt: float) -> float:
-    q = brake * dt
-    m = math.floor(s / q * (1 + 1e-12))
-    return dt * (m * s - q * m * (m + 1) / 2)
+@dataclass
+class LoopTally:
+    """The running pair account. Counterpart: :class:`planner.executor.safety.SafetyTally`."""
+
+    distance: list
+    violations: int
+    collisions: int
+    min_pair: float
 
 
-def _stop_speed(d: float, brake: float, dt: float) -> float:
-    d = max(d, 0.0)
-    q = brake * dt
-    m = math.floor(math.sqrt(0.25 + 2.0 * d / (q * dt)) - 0.5)
-    if dt * q * m * (m + 1) / 2 > d:
-        m -= 1
-    return (d / dt + q * m * (m + 1) / 2) / (m + 1)
+@dataclass
+class LoopAudit:
+    """The running kinematic extremes. Counterpart:
+    :class:`planner.executor.audit.KinematicTally`."""
+
+    max_speed: float
+    max_accel: float
+    min_altitude: float
+    ground_contacts: int
 
 
-def _clamp(v, want, a_max: float, v_max: float, dt: float):
-    dv = [want[0] - v[0], want[1] - v[1], want[2] - v[2]]
-    k = min(1.0, a_max * dt / max(_norm(dv), 1e-300))
-    out = [v[0] + dv[0] * k, v[1] + dv[1] * k, v[2] + dv[2] * k]
-    k = min(1.0, v_max / max(_norm(out), 1e-300))
-    return [out[0] * k, out[1] * k, out[2] * k]
+# ------------------------------------------------------------------ deployment stages
+def initial_state(starts, rules: LoopRules) -> LoopSwarm:
+    """Every UAV at rest, assembling toward ``T1``. Counterpart:
+    :func:`planner.executor.deployment.initial_state` (two-phase mode)."""
+    n = len(starts)
+    return LoopSwarm(pos=starts, vel=[[0.0, 0.0, 0.0] for _ in range(n)],
+                     status=[ASSEMBLING] * n, target=[list(rules.t1) for _ in range(n)],
+                     assign_step=[-1] * n, hover_step=[-1] * n, trigger_step=-1,
+                     clearance2=[math.inf] * len(rules.candidates))
 
 
-def _corridor(v, length: float):
-    k = length / max(_norm(v), 1e-300)
-    return [v[0] * k, v[1] * k, v[2] * k]
+def _occupy(sw: LoopSwarm, rules: LoopRules, point) -> None:
+    """Each candidate's squared clearance after ``point`` is occupied."""
+    for m, q in enumerate(rules.candidates):
+        sw.clearance2[m] = min(sw.clearance2[m], sum((point[c] - q[c]) ** 2 for c in range(3)))
 
 
-def _segment_distance(p, u, q, w) -> float:
-    """Least distance between segments ``p + s u`` and ``q + t w`` (as
-    :func:`planner.executor.limiter.segment_distance_pairs`)."""
-    r = [p[0] - q[0], p[1] - q[1], p[2] - q[2]]
-    a, e, b = _dot(u, u), _dot(w, w), _dot(u, w)
-    c, f = _dot(u, r), _dot(w, r)
-    tiny = 1e-18
-    a_ok, e_ok = a > tiny, e > tiny
-    a_s = a if a_ok else 1.0
-    e_s = e if e_ok else 1.0
-    denom = a * e - b * b
-    if denom > 1e-12 * a * e + tiny:
-        s = min(max((b * f - c * e) / (denom if denom > 0 else 1.0), 0.0), 1.0)
+def trigger(sw: LoopSwarm, prev, count: int, rules: LoopRules) -> None:
+    """The first assembling UAV to reach the plane takes its crossing point; the rest queue.
+    Counterpart: :func:`planner.executor.deployment.trigger`."""
+    if sw.trigger_step >= 0 or not any(s == ASSEMBLING for s in sw.status):
+        return
+    t1, normal, tol = rules.t1, rules.normal, rules.plane_tolerance
+    best, who = math.inf, -1
+    for i in range(len(sw.pos)):
+        if sw.status[i] != ASSEMBLING:
+            continue
+        off0 = dot([prev[i][c] - t1[c] for c in range(3)], normal)
+        off1 = dot([sw.pos[i][c] - t1[c] for c in range(3)], normal)
+        crossed = off0 * off1 < 0 and abs(off0) >= tol
+        if crossed or abs(off1) < tol:
+            frac = off0 / (off0 - off1) if crossed else 1.0
+            if frac < best:
+                best, who = frac, i
+    if who < 0:
+        return
+    hit = [prev[who][c] + best * (sw.pos[who][c] - prev[who][c]) for c in range(3)]
+    sw.status = [QUEUED if s == ASSEMBLING else s for s in sw.status]
+    sw.status[who] = ASSIGNED
+    sw.target[who] = hit
+    sw.assign_step[who] = count
+    sw.trigger_step = count
+    _occupy(sw, rules, hit)
+
+
+def arrivals(sw: LoopSwarm, count: int, rules: LoopRules) -> None:
+    """An assigned UAV at rest on its slot hovers. Counterpart:
+    :func:`planner.executor.deployment.arrivals`."""
+    for i in range(len(sw.pos)):
+        if (sw.status[i] == ASSIGNED
+                and norm([sw.pos[i][c] - sw.target[i][c] for c in range(3)]) <= _LANDED_M
+                and norm(sw.vel[i]) * rules.dt <= _LANDED_M):
+            sw.status[i] = HOVERING
+            sw.hover_step[i] = count
+
+
+def ready_queue(sw: LoopSwarm, count: int, rules: LoopRules) -> None:
+    """The queued UAV nearest ``T1`` gets the first safe candidate, or the queue holds.
+    Counterpart: :func:`planner.executor.deployment.ready_queue`."""
+    n = len(sw.pos)
+    if not any(s == QUEUED for s in sw.status):
+        return
+    t1 = rules.t1
+    head = min((i for i in range(n) if sw.status[i] == QUEUED),
+               key=lambda i: norm([sw.pos[i][c] - t1[c] for c in range(3)]))
+    idx = next((m for m, c2 in enumerate(sw.clearance2) if c2 >= rules.safe2), None)
+    if idx is not None:
+        chosen = rules.candidates[idx]
+        sw.target[head] = list(chosen)
+        _occupy(sw, rules, chosen)
+        sw.status[head] = ASSIGNED
+        sw.assign_step[head] = count
     else:
-        s = 0.0
-    t = (b * s + f) / e_s
-    if t < 0.0:
-        s = min(max(-c / a_s, 0.0), 1.0)
-    elif t > 1.0:
-        s = min(max((b - c) / a_s, 0.0), 1.0)
-    t = min(max(t, 0.0), 1.0)
-    if not a_ok:
-        s = 0.0
-        t = min(max(f / e_s, 0.0), 1.0) if e_ok else 0.0
-    elif not e_ok:
-        t = 0.0
-        s = min(max(-c / a_s, 0.0), 1.0)
-    return _norm([r[0] + s * u[0] - t * w[0], r[1] + s * u[1] - t * w[1],
-                  r[2] + s * u[2] - t * w[2]])
+        for i in range(n):
+            if sw.status[i] == QUEUED:
+                sw.status[i] = HOLDING
+                sw.target[i] = list(sw.pos[i])
+
+
+def advance(sw: LoopSwarm, prev, count: int, rules: LoopRules) -> None:
+    """The deployment stages in order. Counterpart:
+    :func:`planner.executor.deployment.advance`."""
+    trigger(sw, prev, count, rules)
+    arrivals(sw, count, rules)
+    ready_queue(sw, count, rules)
+
+
+# ------------------------------------------------------------------ tally and audit
+def start_tally(pos, scenario: Scenario) -> LoopTally:
+    """The pair account at ``t = 0``. Counterpart: :func:`planner.executor.safety.start_tally`."""
+    n = len(pos)
+    d = [[0.0] * n for _ in range(n)]
+    violations = collisions = 0
+    min_pair = math.inf
+    for i in range(n):
+        pi = pos[i]
+        for j in range(i + 1, n):
+            pj = pos[j]
+            d[i][j] = d[j][i] = math.sqrt((pi[0] - pj[0]) ** 2 + (pi[1] - pj[1]) ** 2
+                                          + (pi[2] - pj[2]) ** 2)
+    for i in range(n):
+        for j in range(i + 1, n):
+            violations += d[i][j] < scenario.safe_distance
+            collisions += d[i][j] < scenario.collide_distance
+            min_pair = min(min_pair, d[i][j])
+    return LoopTally(distance=d, violations=violations, collisions=collisions,
+                     min_pair=min_pair)
+
+
+def tally_step(tally: LoopTally, p0, p1, scenario: Scenario) -> None:
+    """Onsets of pairs closer than ``d_safe`` / ``d_coll`` during the straight step
+    ``p0 -> p1``, and the next step's distances. Counterpart:
+    :func:`planner.executor.safety.tally_step`."""
+    n = len(p0)
+    d_safe, d_coll = scenario.safe_distance, scenario.collide_distance
+    new_dist = [[0.0] * n for _ in range(n)]
+    for i in range(n):
+        for j in range(i + 1, n):
+            r0 = [p0[i][c] - p0[j][c] for c in range(3)]
+            dr = [(p1[i][c] - p0[i][c]) - (p1[j][c] - p0[j][c]) for c in range(3)]
+            dd = dot(dr, dr)
+            s = min(max(-dot(r0, dr) / max(dd, 1e-300), 0.0), 1.0)
+            seg = norm([r0[c] + s * dr[c] for c in range(3)])
+            d0 = tally.distance[i][j]
+            tally.violations += seg < d_safe and d0 >= d_safe
+            tally.collisions += seg < d_coll and d0 >= d_coll
+            tally.min_pair = min(tally.min_pair, seg)
+            new_dist[i][j] = new_dist[j][i] = norm([r0[c] + dr[c] for c in range(3)])
+    tally.distance = new_dist
+
+
+def start_audit(pos, scenario: Scenario) -> LoopAudit:
+    """The audit at ``t = 0``. Counterpart: :func:`planner.executor.audit.start_audit`."""
+    z_low = scenario.ground_clearance
+    return LoopAudit(max_speed=0.0, max_accel=0.0, min_altitude=min(p[2] for p in pos),
+                     ground_contacts=sum(p[2] < z_low for p in pos))
+
+
+def audit_step(kin: LoopAudit, p0, p1, v0, v1, scenario: Scenario) -> None:
+    """The audit after the step ``(p0, v0) -> (p1, v1)``. Counterpart:
+    :func:`planner.executor.audit.audit_step`."""
+    z_low = scenario.ground_clearance
+    for i in range(len(p0)):
+        kin.max_speed = max(kin.max_speed, norm(v1[i]))
+        kin.max_accel = max(kin.max_accel,
+                            norm([v1[i][c] - v0[i][c] for c in range(3)]) / scenario.dt)
+        z0, z1 = p0[i][2], p1[i][2]
+        kin.min_altitude = min(kin.min_altitude, z1)
+        kin.ground_contacts += min(z0, z1) < z_low and z0 >= z_low
 
 
 # ------------------------------------------------------------------ the run
+def step(sw: LoopSwarm, stall, tally: LoopTally, kin: LoopAudit, count: int, *,
+         law: HybridLaw, scenario: Scenario, rules: LoopRules, tiebreak, uniforms,
+         filtered: bool):
+    """One step: law, limiter, move, deployment stages, safety account and audit (``sw``,
+    ``tally`` and ``kin`` in place); returns the new stall counts and the filter's brakes.
+    Counterpart: ``planner.executor.engine._step``."""
+    sc = scenario
+    hovering = [s == HOVERING for s in sw.status]
+    own_goal = [s == ASSIGNED for s in sw.status]
+    geom = pair_geometry(sw.pos, tally.distance, tiebreak, law.fields.d_floor)
+    v_star, stall = desired_velocity(law, sc, sw, geom, hovering, own_goal, uniforms, stall)
+    vel, braked = limit_velocity(sw.pos, sw.vel, v_star, hovering, sc, goal=sw.target,
+                                 own_goal=own_goal, filtered=filtered, distance=tally.distance)
+    prev_pos, prev_vel = sw.pos, sw.vel
+    sw.pos = [[prev_pos[i][c] + vel[i][c] * sc.dt for c in range(3)] for i in range(len(vel))]
+    sw.vel = vel
+    advance(sw, prev_pos, count, rules)
+    tally_step(tally, prev_pos, sw.pos, sc)
+    audit_step(kin, prev_pos, sw.pos, prev_vel, sw.vel, sc)
+    return stall, braked
+
+
 def run_loop(scenario: Scenario, n: int, rng: np.random.Generator, *, steps: int,
              law: HybridLaw | None = None, grid: PolarGrid | None = None,
              safety_filter: bool | None = None, starts: np.ndarray | None = None,
@@ -155,313 +332,32 @@ def run_loop(scenario: Scenario, n: int, rng: np.random.Generator, *, steps: int
     """
     sc = scenario
     law = law or HybridLaw()
-    fp = law.fields
     filtered = law.safety_filter if safety_filter is None else bool(safety_filter)
-    dt, a_max, v_max, R = sc.dt, sc.a_max, sc.v_max, sc.sensing_radius
-    d_floor, k_att, k_rep = fp.d_floor, fp.k_att, fp.k_rep
-    a_brake = law.brake_fraction * a_max
-    d_safe, d_coll, z_low = sc.safe_distance, sc.collide_distance, sc.ground_clearance
-    need = d_safe + FILTER_MARGIN_M
-    t1 = [float(x) for x in sc.t1]
-    normal = [float(x) for x in sc.normal]
-    cands = [list(map(float, c)) for c in sc.to_world((grid or PolarGrid()).candidates())]
-    separation = 2 * sc.safety_radius
-    safe2 = separation**2 * (1 - 1e-12)
-    half = math.sqrt(0.5)
-
+    rules = LoopRules.of(sc, grid)
     start = sc.sample_starts(n, rng) if starts is None else np.asarray(starts, float)
     tiebreak = rng.standard_normal((n, 3)).tolist()
-    pos = start.tolist()
-    vel = [[0.0, 0.0, 0.0] for _ in range(n)]
-    status = [ASSEMBLING] * n
-    target = [list(t1) for _ in range(n)]
-    assign_step, hover_step = [-1] * n, [-1] * n
-    trigger_step = -1
-    clear2 = [math.inf] * len(cands)
-    stall = [0] * n
-
-    def raw_distance(p):
-        d = [[0.0] * n for _ in range(n)]
-        for i in range(n):
-            pi = p[i]
-            for j in range(i + 1, n):
-                pj = p[j]
-                d[i][j] = d[j][i] = math.sqrt((pi[0] - pj[0]) ** 2 + (pi[1] - pj[1]) ** 2
-                                              + (pi[2] - pj[2]) ** 2)
-        return d
-
-    dist = raw_distance(pos)  # the tally's distances at the current positions
-    violations = collisions = 0
-    min_pair = math.inf
-    for i in range(n):
-        for j in range(i + 1, n):
-            violations += dist[i][j] < d_safe
-            collisions += dist[i][j] < d_coll
-            min_pair = min(min_pair, dist[i][j])
-    max_speed = max_accel = 0.0
-    min_alt = min(p[2] for p in pos)
-    ground_contacts = sum(p[2] < z_low for p in pos)
+    sw = initial_state(start.tolist(), rules)
+    stall = [0] * n  # the law's state (HybridState.stall_count)
+    tally, kin = start_tally(sw.pos, sc), start_audit(sw.pos, sc)
     brakes = 0
     block = None
     done = steps
     for k in range(steps):
-        if stop_when_settled and all(s == HOVERING for s in status) \
-                and not any(any(v) for v in vel):
+        if stop_when_settled and sw.settled():
             done = k
             break
         if k % _CHUNK == 0:
             block = rng.random((_CHUNK, n, law.n_uniforms)).tolist()
-        uni = block[k % _CHUNK]
-        count = k + 1
-        hovering = [s == HOVERING for s in status]
-        own_goal = [s == ASSIGNED for s in status]
-
-        # ---- pair geometry: clamped distance and unit direction hat(p_i - p_j), i != j
-        dcl = [[math.inf] * n for _ in range(n)]
-        hat = [[None] * n for _ in range(n)]
-        for i in range(n):
-            pi = pos[i]
-            for j in range(i + 1, n):
-                pj = pos[j]
-                raw = dist[i][j]
-                if raw < d_floor:
-                    td = [tiebreak[i][c] - tiebreak[j][c] for c in range(3)]
-                    tn = _norm(td)
-                    h = [x / tn for x in td] if tn > 0 else [0.0, 0.0, 0.0]
-                    d = d_floor
-                else:
-                    d = raw
-                    h = [(pi[0] - pj[0]) / d, (pi[1] - pj[1]) / d, (pi[2] - pj[2]) / d]
-                dcl[i][j] = dcl[j][i] = d
-                hat[i][j] = h
-                hat[j][i] = [-h[0], -h[1], -h[2]]
-
-        # ---- hybrid law: attraction + repulsion + escape, inertia, braking guard
-        v_star = []
-        new_stall = []
-        for i in range(n):
-            pi, ti, vi = pos[i], target[i], vel[i]
-            diff = [ti[0] - pi[0], ti[1] - pi[1], ti[2] - pi[2]]
-            to_goal = _norm(diff)
-            sc_att = 1.0 if to_goal <= R else R / max(to_goal, 1e-300)
-            force = [k_att * diff[c] * sc_att for c in range(3)]
-            gain = 1.0
-            if fp.reachability is Reachability.GOAL_FADE and own_goal[i]:
-                gain = min(1.0, to_goal / fp.goal_fade_radius)
-            for j in range(n):
-                if j == i:
-                    continue
-                rng_j = R
-                if fp.reachability is Reachability.HOVER_SHORT_RANGE and hovering[j]:
-                    rng_j = min(fp.hover_range, R)
-                d = dcl[i][j]
-                if d < rng_j:
-                    mag = k_rep * (1.0 / d - 1.0 / rng_j) * (1.0 + 5.0 * math.exp(-d / rng_j))
-                    mag *= gain
-                    h = hat[i][j]
-                    force[0] += mag * h[0]
-                    force[1] += mag * h[1]
-                    force[2] += mag * h[2]
-            stalled = (_norm(vi) < law.v_stall and to_goal > law.target_tolerance
-                       and not hovering[i])
-            cnt = stall[i] + 1 if stalled else 0
-            new_stall.append(cnt)
-            if cnt >= law.stall_steps:
-                u0, u1, u2 = uni[i]
-                j = min(range(n), key=lambda m: dcl[i][m]) if n > 1 else i
-                z = 2.0 * u1 - 1.0
-                phi = 2.0 * math.pi * u2
-                rho = math.sqrt(max(0.0, 1.0 - z * z))
-                nr = [rho * math.cos(phi), rho * math.sin(phi), z]
-                a = [pi[c] - pos[j][c] for c in range(3)]
-                cr = [a[1] * nr[2] - a[2] * nr[1], a[2] * nr[0] - a[0] * nr[2],
-                      a[0] * nr[1] - a[1] * nr[0]]
-                cn = _norm(cr)
-                beta = law.beta_max * u0
-                if cn > 1e-12:
-                    for c in range(3):
-                        force[c] += beta * cr[c] / cn
-            v_star.append([law.omega * vi[c] + law.eta * force[c] for c in range(3)])
-        stall = new_stall
-        v = [[0.0, 0.0, 0.0] if hovering[i] else v_star[i] for i in range(n)]
-        if law.braking:
-            full = [[math.sqrt(2.0 * a_brake * max(0.0, dcl[i][j] - law.brake_stop_distance))
-                     if j != i else math.inf for j in range(n)] for i in range(n)]
-            for _ in range(2):
-                new_v = [list(x) for x in v]
-                any_excess = False
-                for i in range(n):
-                    for j in range(n):
-                        if j == i:
-                            continue
-                        h = hat[i][j]
-                        own = -_dot(v[i], h)  # i's approach speed toward j
-                        theirs = _dot(v[j], h)  # j's approach speed toward i
-                        vlim = full[i][j] * half if theirs > 0 else full[i][j]
-                        excess = own - vlim
-                        if excess > 0:
-                            any_excess = True
-                            for c in range(3):
-                                new_v[i][c] += excess * h[c]
-                if not any_excess:
-                    break
-                v = new_v
-
-        # ---- limiter: hover hold, arrival guard, landing, clamp, ground, safety filter
-        land = [False] * n
-        for i in range(n):
-            if hovering[i]:
-                v[i] = [0.0, 0.0, 0.0]
-            elif own_goal[i]:
-                g = [target[i][c] - pos[i][c] for c in range(3)]
-                gd = _norm(g)
-                cap = _stop_speed(gd, ARRIVE_BRAKE_FRACTION * a_max, dt)
-                s = _norm(v[i])
-                if s > cap:
-                    v[i] = [x * (cap / max(s, 1e-300)) for x in v[i]]
-                u = [x / dt for x in g]
-                step = a_max * dt * (1 + 1e-12)
-                if (gd < sc.arrive_tolerance and _norm(vel[i]) <= sc.arrive_speed_tolerance
-                        and _norm([u[c] - vel[i][c] for c in range(3)]) <= step
-                        and _norm(u) <= step):
-                    land[i] = True
-                    v[i] = u
-        cand = [v[i] if land[i] else _clamp(vel[i], v[i], a_max, v_max, dt)
-                for i in range(n)]
-        ucor, accept, brake_v, speed = [], [], [], []
-        for i in range(n):
-            cl = _norm(cand[i])
-            ucor.append(_corridor(cand[i], cl * dt + _braking_length(cl, a_max, dt)))
-            accept.append(pos[i][2] + min(ucor[i][2], 0.0) >= z_low)
-            s = _norm(vel[i])
-            speed.append(s)
-            kf = max(s - a_max * dt, 0.0) / max(s, 1e-300)
-            brake_v.append([x * kf for x in vel[i]])
-        if filtered and n > 1:
-            wcor = [_corridor(vel[i], _braking_length(speed[i], a_max, dt)) for i in range(n)]
-            reach = []
-            for i in range(n):
-                top = min(v_max, speed[i] + a_max * dt)
-                reach.append(top * dt + _braking_length(top, a_max, dt))
-            pairs = [(i, j) for i in range(n) for j in range(n)
-                     if dist[i][j] < reach[i] + reach[j] + need and dist[i][j] >= d_safe
-                     and i != j]
-
-            def conflict(i, j, u_i, u_other_j):
-                return (_segment_distance(pos[i], u_i, pos[j], u_other_j) < need
-                        or _segment_distance(pos[i], u_i, pos[j], wcor[j]) < need)
-
-            bad = [False] * n
-            for i, j in pairs:
-                if not bad[i] and conflict(i, j, ucor[i], ucor[j]):
-                    bad[i] = True
-            first = [not b for b in bad]
-            if any(accept[i] and bad[i] for i in range(n)):
-                v2 = [list(x) for x in v]
-                for i, j in pairs:  # slide: drop the approach toward each conflicting j
-                    if bad[i] and conflict(i, j, ucor[i], ucor[j]):
-                        d = [pos[j][c] - pos[i][c] for c in range(3)]
-                        rel = _dot(v[i], d)
-                        if rel > 0:
-                            coef = rel / max(_dot(d, d), 1e-12)
-                            for c in range(3):
-                                v2[i][c] -= coef * d[c]
-                c2, u2 = [], []
-                for i in range(n):
-                    ci = _clamp(vel[i], v2[i], a_max, v_max, dt)
-                    cl = _norm(ci)
-                    c2.append(ci)
-                    u2.append(_corridor(ci, cl * dt + _braking_length(cl, a_max, dt)))
-                retry = [accept[i] and bad[i] for i in range(n)]
-                u_other = [u2[i] if retry[i] else ucor[i] for i in range(n)]
-                hit2 = [False] * n
-                for i, j in pairs:
-                    if retry[i] and not hit2[i] and conflict(i, j, u2[i], u_other[j]):
-                        hit2[i] = True
-                for i in range(n):
-                    if retry[i] and not hit2[i] and pos[i][2] + min(u2[i][2], 0.0) >= z_low:
-                        cand[i] = c2[i]
-                        first[i] = True
-            for i in range(n):
-                if accept[i] and not first[i] and cand[i] != brake_v[i]:
-                    brakes += 1
-                accept[i] = accept[i] and first[i]
-        new_vel = [cand[i] if accept[i] else brake_v[i] for i in range(n)]
-        new_pos = [[pos[i][c] + new_vel[i][c] * dt for c in range(3)] for i in range(n)]
-
-        # ---- deployment stages: trigger, arrivals, ready queue
-        if trigger_step < 0 and any(s == ASSEMBLING for s in status):
-            best, who, hit = math.inf, -1, None
-            for i in range(n):
-                if status[i] != ASSEMBLING:
-                    continue
-                off0 = _dot([pos[i][c] - t1[c] for c in range(3)], normal)
-                off1 = _dot([new_pos[i][c] - t1[c] for c in range(3)], normal)
-                crossed = off0 * off1 < 0 and abs(off0) >= sc.plane_tolerance
-                if crossed or abs(off1) < sc.plane_tolerance:
-                    frac = off0 / (off0 - off1) if crossed else 1.0
-                    if frac < best:
-                        best, who = frac, i
-            if who >= 0:
-                hit = [pos[who][c] + best * (new_pos[who][c] - pos[who][c]) for c in range(3)]
-                status = [QUEUED if s == ASSEMBLING else s for s in status]
-                status[who] = ASSIGNED
-                target[who] = hit
-                assign_step[who] = count
-                trigger_step = count
-                for m, q in enumerate(cands):
-                    clear2[m] = min(clear2[m], sum((hit[c] - q[c]) ** 2 for c in range(3)))
-        for i in range(n):
-            if (status[i] == ASSIGNED
-                    and _norm([new_pos[i][c] - target[i][c] for c in range(3)]) <= _LANDED_M
-                    and _norm(new_vel[i]) * dt <= _LANDED_M):
-                status[i] = HOVERING
-                hover_step[i] = count
-        if any(s == QUEUED for s in status):
-            head = min((i for i in range(n) if status[i] == QUEUED),
-                       key=lambda i: _norm([new_pos[i][c] - t1[c] for c in range(3)]))
-            idx = next((m for m, c2v in enumerate(clear2) if c2v >= safe2), None)
-            if idx is not None:
-                chosen = cands[idx]
-                target[head] = list(chosen)
-                for m, q in enumerate(cands):
-                    clear2[m] = min(clear2[m], sum((q[c] - chosen[c]) ** 2 for c in range(3)))
-                status[head] = ASSIGNED
-                assign_step[head] = count
-            else:
-                for i in range(n):
-                    if status[i] == QUEUED:
-                        status[i] = HOLDING
-                        target[i] = list(new_pos[i])
-
-        # ---- continuous-time pair tally and kinematic audit
-        new_dist = [[0.0] * n for _ in range(n)]
-        for i in range(n):
-            for j in range(i + 1, n):
-                r0 = [pos[i][c] - pos[j][c] for c in range(3)]
-                dr = [(new_pos[i][c] - pos[i][c]) - (new_pos[j][c] - pos[j][c])
-                      for c in range(3)]
-                dd = _dot(dr, dr)
-                s = min(max(-_dot(r0, dr) / max(dd, 1e-300), 0.0), 1.0)
-                seg = _norm([r0[c] + s * dr[c] for c in range(3)])
-                d0 = dist[i][j]
-                violations += seg < d_safe and d0 >= d_safe
-                collisions += seg < d_coll and d0 >= d_coll
-                min_pair = min(min_pair, seg)
-                new_dist[i][j] = new_dist[j][i] = _norm([r0[c] + dr[c] for c in range(3)])
-        for i in range(n):
-            max_speed = max(max_speed, _norm(new_vel[i]))
-            max_accel = max(max_accel,
-                            _norm([new_vel[i][c] - vel[i][c] for c in range(3)]) / dt)
-            z0, z1 = pos[i][2], new_pos[i][2]
-            min_alt = min(min_alt, z1)
-            ground_contacts += min(z0, z1) < z_low and z0 >= z_low
-        pos, vel, dist = new_pos, new_vel, new_dist
+        stall, braked = step(sw, stall, tally, kin, k + 1, law=law, scenario=sc, rules=rules,
+                             tiebreak=tiebreak, uniforms=block[k % _CHUNK],
+                             filtered=filtered)
+        brakes += braked
 
     return LoopResult(
-        final_pos=np.array(pos), final_vel=np.array(vel), status=np.array(status, np.int8),
-        assign_step=np.array(assign_step), hover_step=np.array(hover_step),
-        trigger_step=trigger_step, violations=int(violations), collisions=int(collisions),
-        min_pair_distance=min_pair, filter_brakes=brakes, max_speed=max_speed,
-        max_accel=max_accel, min_altitude=min_alt, ground_contacts=int(ground_contacts),
-        steps=done)
+        final_pos=np.array(sw.pos), final_vel=np.array(sw.vel),
+        status=np.array(sw.status, np.int8), assign_step=np.array(sw.assign_step),
+        hover_step=np.array(sw.hover_step), trigger_step=sw.trigger_step,
+        violations=int(tally.violations), collisions=int(tally.collisions),
+        min_pair_distance=tally.min_pair, filter_brakes=brakes, max_speed=kin.max_speed,
+        max_accel=kin.max_accel, min_altitude=kin.min_altitude,
+        ground_contacts=int(kin.ground_contacts), steps=done)
