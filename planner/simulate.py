@@ -1,7 +1,8 @@
 """``python -m planner.simulate`` (or ``swarmbarrier-simulate``) — fly one algorithm, or a saved
 plan, over many trials of one scenario.
 
-Prints mean ± std of every metric and the wall time per trial; optionally writes JSON, a
+Prints mean ± std of every metric, the one-off start-up (imports, loading or compiling the
+executor's kernel) and then the wall time per trial; optionally writes JSON, a
 figure (3D trajectories of trial 0 and its final formation with coverage disks), with
 ``--save-trajectory FILE.npz``, every position of every trial (:func:`save_trajectory`), and
 with ``--html FILE.html`` an interactive 3D page of trial 0 (:mod:`planner.export.html`).
@@ -18,7 +19,8 @@ from planner.cli import (Parser, UsageError, add_force_option, add_scenario_opti
                          nonnegative_int, output_path, positive_float, positive_int, run_main,
                          scenario_from)
 
-__all__ = ["main", "simulate", "format_table", "save_trajectory", "TRAJECTORY_KEYS"]
+__all__ = ["main", "simulate", "start_up", "format_table", "save_trajectory",
+           "TRAJECTORY_KEYS"]
 
 _ALGORITHMS = ("pure-apf", "pure-pso", "ipso", "hybrid", "hybrid-unfiltered", "planned-compact",
                "planned-hex")
@@ -85,6 +87,26 @@ def simulate(scenario, algorithm: str, n: int, trials: int, seed: int, *,
     return result, run_metrics(result)
 
 
+def start_up(scenario, algorithm: str | None, n: int, *, planned: bool) -> float:
+    """The one-off start-up of a run, done and timed before its trials [s]: the modules a
+    run imports and, where the run flies the compiled kernel, loading it (compiling it the
+    first time on a machine; :func:`planner.executor.compiled.warm_up`). It draws from no
+    trial's generator, so the trials after it are the same."""
+    t0 = time.perf_counter()
+    import analysis.experiment.runner  # noqa: F401  (the imports a run makes)
+    import analysis.metrics  # noqa: F401
+    from baselines.registry import make_law
+    from planner.executor.engine import uses_compiled
+
+    if planned:
+        import planner.plan  # noqa: F401
+    elif uses_compiled(make_law(algorithm or "hybrid"), scenario, n):
+        from planner.executor.compiled import warm_up
+
+        warm_up()
+    return time.perf_counter() - t0
+
+
 def format_table(doc: dict) -> str:
     """Human-readable mean ± std table of a simulation document."""
     from analysis.metrics import METRIC_UNITS
@@ -99,6 +121,9 @@ def format_table(doc: dict) -> str:
             continue
         lines.append(f"{name:26s} {m['mean']:10.3f} {m['std']:10.3f}  "
                      f"{unit:5s} ({m['defined']}/{doc['trials']})")
+    if doc.get("startup_s") is not None:
+        lines.append(f"start-up, once (imports; for a compiled run, loading the kernel): "
+                     f"{doc['startup_s']:.2f} s")
     lines.append(f"wall time per trial: {doc['wall_s_per_trial'] * 1e3:.1f} ms")
     return "\n".join(lines)
 
@@ -149,10 +174,11 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _inputs(args):
-    """Scenario, n, seed, slots and algorithm of the run, from the options or the plan."""
+    """Scenario, n, seed, slots, algorithm and the plan's layout method (``None`` without a
+    plan) of the run, from the options or the plan."""
     if args.plan is None:
         seed = 0 if args.seed is None else args.seed
-        return scenario_from(args), args.n or 15, seed, None, args.algorithm
+        return scenario_from(args), args.n or 15, seed, None, args.algorithm, None
     if args.scenario:
         raise ValueError("--plan carries its own scenario: give --plan or --scenario, not both")
     from planner.plan import Plan
@@ -166,7 +192,8 @@ def _inputs(args):
     if args.n is not None and args.n != plan.n:
         raise ValueError(f"--n {args.n} does not match the plan's {plan.n} slots")
     seed = plan.seed if args.seed is None else args.seed
-    return plan.scenario, plan.n, seed, plan.layout.slots_world, args.algorithm
+    return (plan.scenario, plan.n, seed, plan.layout.slots_world, args.algorithm,
+            plan.layout.method.value)
 
 
 def _check_resources(args, scenario, n: int) -> None:
@@ -202,7 +229,7 @@ def _main(args) -> int:
     output_path("--html", args.html)
     if args.html is not None and not args.html.lower().endswith((".html", ".htm")):
         raise UsageError(f"--html {args.html!r} must end in .html or .htm")
-    scenario, n, seed, slots, algorithm = _inputs(args)
+    scenario, n, seed, slots, algorithm, plan_method = _inputs(args)
     if slots is not None and algorithm is not None and algorithm not in (
             "hybrid", "planned-compact", "planned-hex"):
         raise UsageError(f"--algorithm {algorithm}: a plan is flown by the tracking law (a "
@@ -213,17 +240,21 @@ def _main(args) -> int:
     if args.sigma != 5.0:
         raise UsageError("--sigma is read only with --lose (the capture of the survivors' "
                          "barrier)")
+    startup = start_up(scenario, algorithm, n, planned=slots is not None)
     t0 = time.perf_counter()
     result, metrics = simulate(scenario, algorithm, n, args.trials, seed,
                                horizon_s=args.horizon,
                                record=bool(args.plot or args.save_trajectory or args.html),
                                slots=slots)
     wall = time.perf_counter() - t0
-    label = algorithm or ("planned-hex" if slots is not None else "hybrid")
+    if slots is None:
+        label = algorithm or "hybrid"
+    else:  # a plan is flown by the hybrid law or tracked: named by the plan's own method
+        label = "hybrid" if algorithm == "hybrid" else f"planned-{plan_method}"
     doc = {"algorithm": f"{label} (from plan)" if slots is not None else label, "n": n,
            "trials": args.trials, "seed": seed,
            "plan": args.plan, "scenario": scenario.to_dict(), "metrics": metrics.to_dict(),
-           "wall_s_per_trial": wall / args.trials}
+           "startup_s": startup, "wall_s_per_trial": wall / args.trials}
     emit(args.json, doc, lambda: format_table(doc))
     if args.plot:
         from analysis.figures.runs import plot_run
@@ -277,6 +308,7 @@ def _simulate_loss(args, scenario, n: int, seed: int, algorithm) -> int:
         layout = build_layout(scenario, (algorithm or "planned-hex").removeprefix("planned-"),
                               n, seed=seed)
     label = f"planned {layout.method.value}, lose {args.lose}"
+    startup = start_up(scenario, algorithm, n, planned=True)
     t0 = time.perf_counter()
     if loss.rate is None:
         results = [fly_with_loss(scenario, layout, trial_rngs(seed, n, args.trials), loss,
@@ -292,7 +324,8 @@ def _simulate_loss(args, scenario, n: int, seed: int, algorithm) -> int:
     doc = {"algorithm": label, "n": n, "trials": args.trials, "seed": seed, "plan": args.plan,
            "loss": args.lose, "sigma": args.sigma, "scenario": scenario.to_dict(),
            "metrics": {k: trial_stats(v) for k, v in per.items()},
-           "replan_s_per_trial": float(replan_s.mean()), "wall_s_per_trial": wall / args.trials}
+           "replan_s_per_trial": float(replan_s.mean()), "startup_s": startup,
+           "wall_s_per_trial": wall / args.trials}
     emit(args.json, doc, lambda: format_table(doc) + f"\nre-plan (new barrier and "
          f"assignment) per trial: {doc['replan_s_per_trial'] * 1e3:.1f} ms")
     return 0
