@@ -35,12 +35,11 @@ def _times(text: str) -> list[float]:
 def study(scenario, n: int, lost, times, *, trials: int, seed: int = 0, sigma: float = 5.0,
           progress: bool = False):
     """One row per (lost, time): means over ``trials`` (see the module docstring)."""
-    import numpy as np
     import pandas as pd
+    from tqdm import tqdm
 
-    from planner.faults import LossModel, fly_with_loss, loss_stream
+    from planner.faults import LossModel
     from planner.layouts.lattice import hex_layout
-    from planner.model.rng import trial_rngs
 
     layout = hex_layout(scenario, n)
     cells = [(k, t) for k in lost for t in times]
@@ -49,37 +48,46 @@ def study(scenario, n: int, lost, times, *, trials: int, seed: int = 0, sigma: f
         if t >= scenario.t_arrive:
             raise ValueError(f"loss time {t:g} s is not before the threat arrives "
                              f"(t_arrive = {scenario.t_arrive:.2f} s)")
-    if progress:
-        from tqdm import tqdm
+    bar = tqdm(cells, desc="loss cells", unit="cell", disable=not progress)
+    try:  # the bar's line ends before anything else is printed, Ctrl-C's line included
+        return pd.DataFrame([_row(scenario, layout, k, t, trials=trials, seed=seed,
+                                  sigma=sigma) for k, t in bar])
+    finally:
+        bar.close()
 
-        cells = tqdm(cells, desc="loss cells", unit="cell")
-    rows = []
-    for k, t in cells:
-        res = fly_with_loss(scenario, layout, trial_rngs(seed, n, trials),
-                            LossModel(t, count=k), loss_rng=loss_stream(seed, n), seed=seed)
-        arr = res.at_arrival(sigma)
-        runs = [res.before] + ([res.stop] if res.stop is not None else []) + list(res.legs)
-        settled = res.settled_s()
-        rows.append({
-            "n": n, "lost": k, "survivors": n - k, "loss_time_s": t, "trials": trials,
-            "coverage_at_arrival_pct": float(np.nanmean(arr["coverage_pct"]))
-            if np.isfinite(arr["coverage_pct"]).any() else np.nan,
-            "coverage_bound_pct": arr["coverage_bound_pct"],
-            "capture_at_arrival": float(np.nanmean(arr["capture"]))
-            if np.isfinite(arr["capture"]).any() else np.nan,
-            "capture_bound": arr["capture_bound"], "sigma_m": sigma,
-            "deployed_at_arrival": float(np.nanmean(arr["deployed"]))
-            if np.isfinite(arr["deployed"]).any() else np.nan,
-            "all_on_slots": bool(np.isfinite(settled).all()),
-            "reformed_s": float(np.nanmax(settled)) if np.isfinite(settled).any() else np.nan,
-            "moved": float(res.moved.mean()),
-            "braked": res.stop is not None,
-            "collisions": int(sum(int(r.collisions.sum()) for r in runs)),
-            "violations": int(sum(int(r.violations.sum()) for r in runs)),
-            "max_speed_mps": float(max(r.max_speed_mps.max() for r in runs)),
-            "max_accel_mps2": float(max(r.max_accel_mps2.max() for r in runs)),
-        })
-    return pd.DataFrame(rows)
+
+def _row(scenario, layout, k: int, t: float, *, trials: int, seed: int, sigma: float) -> dict:
+    """The row of one cell: ``k`` UAVs of ``layout`` lost at ``t`` s."""
+    import numpy as np
+
+    from planner.faults import LossModel, fly_with_loss, loss_stream
+    from planner.model.rng import trial_rngs
+
+    n = layout.n
+    res = fly_with_loss(scenario, layout, trial_rngs(seed, n, trials),
+                        LossModel(t, count=k), loss_rng=loss_stream(seed, n), seed=seed)
+    arr = res.at_arrival(sigma)
+    runs = [res.before] + ([res.stop] if res.stop is not None else []) + list(res.legs)
+    settled = res.settled_s()
+    return {
+        "n": n, "lost": k, "survivors": n - k, "loss_time_s": t, "trials": trials,
+        "coverage_at_arrival_pct": float(np.nanmean(arr["coverage_pct"]))
+        if np.isfinite(arr["coverage_pct"]).any() else np.nan,
+        "coverage_bound_pct": arr["coverage_bound_pct"],
+        "capture_at_arrival": float(np.nanmean(arr["capture"]))
+        if np.isfinite(arr["capture"]).any() else np.nan,
+        "capture_bound": arr["capture_bound"], "sigma_m": sigma,
+        "deployed_at_arrival": float(np.nanmean(arr["deployed"]))
+        if np.isfinite(arr["deployed"]).any() else np.nan,
+        "all_on_slots": bool(np.isfinite(settled).all()),
+        "reformed_s": float(np.nanmax(settled)) if np.isfinite(settled).any() else np.nan,
+        "moved": float(res.moved.mean()),
+        "braked": res.stop is not None,
+        "collisions": int(sum(int(r.collisions.sum()) for r in runs)),
+        "violations": int(sum(int(r.violations.sum()) for r in runs)),
+        "max_speed_mps": float(max(r.max_speed_mps.max() for r in runs)),
+        "max_accel_mps2": float(max(r.max_accel_mps2.max() for r in runs)),
+    }
 
 
 def plot(df, path, *, t_arrive: float):

@@ -47,6 +47,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, help="directory for safety.csv/json/png")
     p.add_argument("--json", default=None, metavar="FILE",
                    help="also write the rows as JSON to FILE ('-' prints only JSON)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_force_option(p)
     return p
 
@@ -77,51 +78,58 @@ def _box(text: str) -> str:
 def study(scenario, sizes, trials: int, boxes, algorithms, *, seed: int = 0, chunk: int = 50,
           progress: bool = True) -> list[dict]:
     """One row per ``(box, algorithm, n)`` cell (:data:`COLUMNS`)."""
-    import numpy as np
     from tqdm.auto import tqdm
-
-    from analysis.experiment.runner import layout_slots, simulate_chunk
-    from planner.executor.state import Status
 
     rows = []
     cells = [(b, a, n) for b in boxes for a in algorithms for n in sizes]
     bar = tqdm(total=len(cells) * trials, unit="trial", disable=not progress)
-    for box, algorithm, n in cells:
-        sc = scenario if BOXES[box] is None else scenario.replace(
-            start_low=BOXES[box][0], start_high=BOXES[box][1])
-        slots = layout_slots(algorithm, sc, n, seed)[0] if algorithm.planned else None
-        acc = dict(collisions=0, violations=0, ground_contacts=0, start_conflicts=0,
-                   min_pair_m=np.inf, max_speed_mps=0.0, max_accel_mps2=0.0,
-                   min_altitude_m=np.inf, brakes=0, deployed=0, cpu_s=0.0)
-        safety = None
-        for lo in range(0, trials, chunk):
-            hi = min(trials, lo + chunk)
-            r = simulate_chunk(algorithm, sc, n, seed, lo, hi, slots=slots).result
-            safety = r.safety
-            acc["collisions"] += int(r.collisions.sum())
-            acc["violations"] += int(r.violations.sum())
-            acc["ground_contacts"] += int(r.ground_contacts.sum())
-            acc["start_conflicts"] += int(r.start_conflicts.sum())
-            acc["min_pair_m"] = min(acc["min_pair_m"], float(r.min_pair_distance.min()))
-            acc["max_speed_mps"] = max(acc["max_speed_mps"], float(r.max_speed_mps.max()))
-            acc["max_accel_mps2"] = max(acc["max_accel_mps2"], float(r.max_accel_mps2.max()))
-            acc["min_altitude_m"] = min(acc["min_altitude_m"], float(r.min_altitude_m.min()))
-            acc["brakes"] += int(r.filter_brakes.sum())
-            acc["deployed"] += int((r.status == Status.HOVERING).sum())
-            acc["cpu_s"] += float(r.cpu_s)
-            bar.update(hi - lo)
-        rows.append({"box": box, "algorithm": algorithm.value, "n": n, "trials": trials,
-                     "safety": bool(safety), "collisions": acc["collisions"],
-                     "violations": acc["violations"],
-                     "ground_contacts": acc["ground_contacts"],
-                     "start_conflicts": acc["start_conflicts"], "min_pair_m": acc["min_pair_m"],
-                     "max_speed_mps": acc["max_speed_mps"],
-                     "max_accel_mps2": acc["max_accel_mps2"],
-                     "min_altitude_m": acc["min_altitude_m"],
-                     "filter_brakes_per_trial": acc["brakes"] / trials,
-                     "deployed_mean": acc["deployed"] / trials, "cpu_s": acc["cpu_s"]})
-    bar.close()
+    try:  # the bar's line ends before anything else is printed, Ctrl-C's line included
+        for box, algorithm, n in cells:
+            rows.append(_cell(scenario, box, algorithm, n, trials, seed, chunk, bar))
+    finally:
+        bar.close()
     return rows
+
+
+def _cell(scenario, box: str, algorithm, n: int, trials: int, seed: int, chunk: int,
+          bar) -> dict:
+    """The row of one ``(box, algorithm, n)`` cell, its chunks counted on ``bar``."""
+    import numpy as np
+
+    from analysis.experiment.runner import layout_slots, simulate_chunk
+    from planner.executor.state import Status
+
+    sc = scenario if BOXES[box] is None else scenario.replace(
+        start_low=BOXES[box][0], start_high=BOXES[box][1])
+    slots = layout_slots(algorithm, sc, n, seed)[0] if algorithm.planned else None
+    acc = dict(collisions=0, violations=0, ground_contacts=0, start_conflicts=0,
+               min_pair_m=np.inf, max_speed_mps=0.0, max_accel_mps2=0.0,
+               min_altitude_m=np.inf, brakes=0, deployed=0, cpu_s=0.0)
+    safety = None
+    for lo in range(0, trials, chunk):
+        hi = min(trials, lo + chunk)
+        r = simulate_chunk(algorithm, sc, n, seed, lo, hi, slots=slots).result
+        safety = r.safety
+        acc["collisions"] += int(r.collisions.sum())
+        acc["violations"] += int(r.violations.sum())
+        acc["ground_contacts"] += int(r.ground_contacts.sum())
+        acc["start_conflicts"] += int(r.start_conflicts.sum())
+        acc["min_pair_m"] = min(acc["min_pair_m"], float(r.min_pair_distance.min()))
+        acc["max_speed_mps"] = max(acc["max_speed_mps"], float(r.max_speed_mps.max()))
+        acc["max_accel_mps2"] = max(acc["max_accel_mps2"], float(r.max_accel_mps2.max()))
+        acc["min_altitude_m"] = min(acc["min_altitude_m"], float(r.min_altitude_m.min()))
+        acc["brakes"] += int(r.filter_brakes.sum())
+        acc["deployed"] += int((r.status == Status.HOVERING).sum())
+        acc["cpu_s"] += float(r.cpu_s)
+        bar.update(hi - lo)
+    return {"box": box, "algorithm": algorithm.value, "n": n, "trials": trials,
+            "safety": bool(safety), "collisions": acc["collisions"],
+            "violations": acc["violations"], "ground_contacts": acc["ground_contacts"],
+            "start_conflicts": acc["start_conflicts"], "min_pair_m": acc["min_pair_m"],
+            "max_speed_mps": acc["max_speed_mps"], "max_accel_mps2": acc["max_accel_mps2"],
+            "min_altitude_m": acc["min_altitude_m"],
+            "filter_brakes_per_trial": acc["brakes"] / trials,
+            "deployed_mean": acc["deployed"] / trials, "cpu_s": acc["cpu_s"]}
 
 
 def format_rows(rows: list[dict]) -> str:
@@ -205,7 +213,7 @@ def _main(args) -> int:
     _check_work(args, scenario, sizes, boxes, algorithms)
     t0 = time.perf_counter()
     rows = study(scenario, sizes, args.trials, boxes, algorithms, seed=args.seed,
-                 chunk=args.chunk, progress=args.json != "-")
+                 chunk=args.chunk, progress=not args.no_progress and args.json != "-")
     doc = {"scenario": scenario.to_dict(), "seed": args.seed, "rows": rows,
            "wall_s": time.perf_counter() - t0}
     if out is not None:

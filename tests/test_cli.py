@@ -267,3 +267,36 @@ def test_help_formatter_appends_a_real_default_only():
     assert entries["--b"] == "B path"
     assert entries["--c"] == "C size (default 7, or the plan's)"
     assert entries["--d"] == "flag"
+
+
+SAFETY_ARGV = ["--sizes", "3", "--trials", "4", "--chunk", "2", "--boxes", "paper",
+               "--algorithms", "hybrid"]
+
+
+def test_safety_study_progress_bar_can_be_turned_off(capsys):
+    from analysis import safety_study
+
+    assert safety_study.main(SAFETY_ARGV) == 0
+    assert "trial" in capsys.readouterr().err  # the bar, on stderr
+    assert safety_study.main(SAFETY_ARGV + ["--no-progress"]) == 0
+    captured = capsys.readouterr()
+    assert captured.err == "" and "| paper | hybrid | 3 |" in captured.out
+
+
+def test_safety_study_ctrl_c_line_is_not_on_the_bar_line(monkeypatch, capsys):
+    from analysis import safety_study
+    from analysis.experiment import runner
+
+    real, calls = runner.simulate_chunk, []
+
+    def interrupted_second_chunk(*args, **kwargs):
+        calls.append(1)
+        if len(calls) > 1:
+            raise KeyboardInterrupt
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(runner, "simulate_chunk", interrupted_second_chunk)
+    assert safety_study.main(SAFETY_ARGV) == 130
+    lines = capsys.readouterr().err.rstrip("\n").split("\n")
+    assert "trial" in lines[-2]  # the bar's own line, ended
+    assert lines[-1].startswith("interrupted"), lines
