@@ -73,10 +73,10 @@ def test_capped_search_is_labelled_lower_bound_and_is_below_the_exact_value(n, s
 
 def _force_capped_makespan(monkeypatch):
     """Every rest-to-rest makespan bound through the sparse path with no work allowed."""
-    import planner.assign
+    import planner.assign.common
 
     original = makespan_mod.rest_makespan_for
-    monkeypatch.setattr(planner.assign, "DENSE_MAX_PAIRS", 0)
+    monkeypatch.setattr(planner.assign.common, "DENSE_MAX_PAIRS", 0)
     monkeypatch.setattr(makespan_mod, "rest_makespan_for",
                         lambda sc, starts, slots, **kw: original(sc, starts, slots, max_work=0))
 

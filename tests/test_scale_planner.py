@@ -379,7 +379,7 @@ def test_multiscale_sum_of_squares_on_the_scaled_engagement_at_2000():
 
 
 def test_multiscale_falls_back_to_dense_when_the_certificate_fails(monkeypatch):
-    import planner.assign as assign
+    import planner.assign.multiscale as assign
 
     rng = np.random.default_rng(7)
     p = rng.uniform(-200, 200, (300, 3))
@@ -416,7 +416,7 @@ def test_multiscale_small_and_spare_slot_cases():
 
 
 def test_lifted_min_equals_brute_force():
-    from planner.assign import _lifted_min
+    from planner.assign.auction import lifted_min as _lifted_min
 
     rng = np.random.default_rng(9)
     for d in (2, 3):
@@ -432,7 +432,7 @@ def test_lifted_min_equals_brute_force():
 
 
 def test_auto_stays_dense_below_the_threshold_and_assign_slots_uses_it(monkeypatch):
-    import planner.assign as assign
+    import planner.assign.sum_squares as assign
     from planner.plan import assign_slots
 
     calls = []

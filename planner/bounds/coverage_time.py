@@ -202,7 +202,8 @@ def coverage_time_bound(scenario: Scenario, starts, slots, *, method: str = "aut
     CoverageTimeBound — the step curve; its last count is the maximum matching of the
     complete graph, ``min(n, m)``
     """
-    from planner.assign import LevelGraph, WorkBudgetExceeded, _use_sparse
+    from planner.assign import LevelGraph, WorkBudgetExceeded
+    from planner.assign.common import use_sparse
 
     if not isinstance(scenario, Scenario):
         raise ValueError(f"scenario must be a Scenario, got {type(scenario).__name__}")
@@ -210,7 +211,7 @@ def coverage_time_bound(scenario: Scenario, starts, slots, *, method: str = "aut
     max_work = _check_max_work(max_work)
     cache: dict[int, int] = {}
     known: dict[int, int] = {}  # step level -> exact c there, for the fallback
-    sparse = _use_sparse(method, len(p), len(s)) and len(p) <= len(s)
+    sparse = use_sparse(method, len(p), len(s)) and len(p) <= len(s)
     if sparse:
         def cost(d):
             return rest_to_rest_steps(d, dt=scenario.dt, v_max=scenario.v_max,

@@ -489,9 +489,9 @@ def rest_makespan_path(n: int, m: int, method: str = "auto") -> str:
     """The path :func:`rest_makespan` takes for ``n`` UAVs and ``m`` slots: ``"dense"`` (the
     ``(n, m)`` matrix; always the exact bottleneck, ``exact=True``) or ``"sparse"`` (exact
     unless its work budget stops it, then ``exact=False``)."""
-    from planner.assign import _use_sparse
+    from planner.assign.common import use_sparse
 
-    return "sparse" if _use_sparse(method, int(n), int(m)) else "dense"
+    return "sparse" if use_sparse(method, int(n), int(m)) else "dense"
 
 
 def rest_makespan(starts, slots, *, dt: float, v_max: float, a_max: float,
