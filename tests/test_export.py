@@ -242,6 +242,33 @@ def test_report_minimum_separation_equals_the_executors(exported):
     assert (folder / "report.png").stat().st_size > 10_000
 
 
+def test_report_arrival_panel_draws_and_names_each_uavs_time_to_its_slot(exported):
+    """Panel (e): one bar per UAV from t = 0 to when it began hovering on its slot, labelled
+    as such; a UAV that never got there is a cross at t_arrive, not a bar of height 0."""
+    import dataclasses
+
+    import matplotlib.pyplot as plt
+
+    from planner.export.report import validate_flight, validation_figure
+
+    _, _, _, result, _ = exported
+    val = validate_flight(result)
+    for arrival in (val.arrival_s, np.where(np.arange(len(val.arrival_s)) == 1, np.nan,
+                                            val.arrival_s)):
+        fig = validation_figure(dataclasses.replace(val, arrival_s=arrival), title="t")
+        try:
+            ax = fig.axes[4]
+            on = np.isfinite(arrival)
+            heights = [b.get_height() for b in ax.patches]
+            np.testing.assert_array_equal(heights, arrival[on])
+            labels = [t.get_text() for t in ax.get_legend().get_texts()]
+            assert "time the UAV reached its slot (began hovering)" in labels
+            assert not any("hovering on its slot" in t for t in labels)
+            assert ("never reached its slot" in labels) is not on.all()
+        finally:
+            plt.close(fig)
+
+
 # --- the solve CLI --------------------------------------------------------------------------
 
 def _solve(argv, capsys):

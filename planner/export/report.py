@@ -24,7 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["FlightValidation", "validate_flight", "report_markdown", "plot_validation"]
+__all__ = ["FlightValidation", "validate_flight", "report_markdown", "plot_validation",
+           "validation_figure"]
 
 
 @dataclass(frozen=True)
@@ -187,13 +188,32 @@ def report_markdown(val: FlightValidation, missions, *, title: str, origin,
 
 
 def plot_validation(val: FlightValidation, path, *, title: str) -> None:
-    """A PNG of the checks over time and the arrivals against the threat's."""
+    """A PNG of the checks over time and the arrivals against the threat's
+    (:func:`validation_figure`)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     from planner.io import atomic_write
+
+    fig = validation_figure(val, title=title)
+
+    def write(tmp):
+        fig.savefig(tmp, dpi=110, format="png")
+
+    try:
+        atomic_write(path, write, suffix=".png")
+    finally:
+        plt.close(fig)
+
+
+def validation_figure(val: FlightValidation, *, title: str):
+    """The matplotlib figure of :func:`plot_validation`: (a)-(d) the checks over time
+    against their limits, (e) per UAV the time it reached its slot (one bar from ``t = 0``
+    to when it began hovering there; a cross at ``t_arrive`` for one that never did)
+    against the threat's arrival."""
+    import matplotlib.pyplot as plt
 
     lim = val.limits
     fig = plt.figure(figsize=(12, 7), layout="constrained")
@@ -220,24 +240,26 @@ def plot_validation(val: FlightValidation, path, *, title: str) -> None:
         ax.set_ylim(bottom=0)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8, loc="best")
-    ax = axes[4]
+    _arrival_panel(axes[4], val)
+    fig.suptitle(title, fontsize=11)
+    return fig
+
+
+def _arrival_panel(ax, val: FlightValidation) -> None:
+    """Panel (e): per UAV a bar of its flight time to its slot, against ``t_arrive``."""
     uav = np.arange(len(val.arrival_s))
-    ax.bar(uav, np.nan_to_num(val.arrival_s, nan=0.0), color="tab:green",
-           label="UAV hovering on its slot")
+    on = np.isfinite(val.arrival_s)
+    ax.bar(uav[on], val.arrival_s[on], color="tab:green",
+           label="time the UAV reached its slot (began hovering)")
+    if not on.all():
+        ax.plot(uav[~on], np.full((~on).sum(), val.t_arrive), "x", color="darkred", ms=8,
+                label="never reached its slot")
     ax.axhline(val.t_arrive, color="tab:red", ls="--", lw=1,
                label=f"threat arrives ({val.t_arrive:.2f} s)")
-    ax.set_title("(e) arrival on the slot against the threat's", fontsize=10)
+    ax.set_title("(e) when each UAV reached its slot, against the threat's arrival",
+                 fontsize=10)
     ax.set_xlabel("UAV")
     ax.set_ylabel("t [s]")
     ax.set_xticks(uav)
     ax.set_ylim(0, 1.2 * val.t_arrive)
     ax.legend(fontsize=8, loc="center left")
-    fig.suptitle(title, fontsize=11)
-
-    def write(tmp):
-        fig.savefig(tmp, dpi=110, format="png")
-
-    try:
-        atomic_write(path, write, suffix=".png")
-    finally:
-        plt.close(fig)
