@@ -31,6 +31,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from analysis.compare_execution import (COVERAGE_TIME_ALGORITHMS, EXECUTION_PLANS,
+                                        coverage_time_table, execution_table)
 from analysis.experiment.scheduler import add_scheduler_options, scheduler_from
 from planner.bounds import geometry as bounds
 from planner.cli import (Parser, UsageError, add_force_option, add_scenario_option,
@@ -45,13 +47,8 @@ if TYPE_CHECKING:
     import pandas as pd
 
 __all__ = ["layout_table", "execution_table", "capture_table", "coverage_time_table",
-           "COVERAGE_TIME_ALGORITHMS", "parse_sizes", "main"]
-
-#: Executors of the coverage-over-time comparison: the two-phase hybrid with and without the
-#: safety filter, planned flight of the hex and compact layouts, and the cheapest baseline.
-COVERAGE_TIME_ALGORITHMS = ("hybrid", "hybrid-unfiltered", "planned-hex", "planned-compact",
-                            "pure-apf")
-
+           "COVERAGE_TIME_ALGORITHMS", "EXECUTION_PLANS", "parse_sizes", "format_execution",
+           "main"]
 
 #: Most swarm sizes one ``--sizes`` may list.
 _MAX_SIZES = 1000
@@ -64,27 +61,36 @@ def parse_sizes(text: str) -> list[int]:
             parts = [int(p) for p in text.split(":")]
             if len(parts) not in (2, 3):
                 raise ValueError
-            start, stop = parts[0], parts[1]
-            step = parts[2] if len(parts) == 3 else 1
-            if step <= 0:
-                raise ValueError
-            span = range(start, stop + 1, step)
-            if len(span) > _MAX_SIZES:
-                raise ValueError(f"--sizes {text!r} lists {len(span)} sizes, over the cap of "
-                                 f"{_MAX_SIZES}")
-            sizes = list(span)
         else:
+            parts = None
             sizes = [int(p) for p in text.split(",") if p.strip()]
-    except ValueError as exc:
-        if "over the cap" in str(exc):
-            raise
+    except ValueError:
         raise ValueError(f"--sizes must look like 5:50:5 or 5,10,20, got {text!r}") from None
+    if parts is not None:
+        sizes = _size_range(text, *parts)
     if len(sizes) > _MAX_SIZES:
         raise ValueError(f"--sizes {text!r} lists {len(sizes)} sizes, over the cap of "
                          f"{_MAX_SIZES}")
-    if not sizes or min(sizes) <= 0:
+    if not sizes:
+        raise ValueError(f"--sizes must list at least one size, got {text!r}")
+    if min(sizes) <= 0:
         raise ValueError(f"--sizes must be positive integers, got {text!r}")
     return sorted(set(sizes))
+
+
+def _size_range(text: str, start: int, stop: int, step: int = 1) -> list[int]:
+    """The sizes of ``start:stop:step`` (stop included), or ``ValueError`` saying what is
+    wrong with the range."""
+    if step <= 0:
+        raise ValueError(f"--sizes {text!r}: the step must be a positive integer, got {step}")
+    if start > stop:
+        raise ValueError(f"--sizes {text!r}: start {start} is above stop {stop}, so the range "
+                         "is empty (write start:stop:step with start <= stop)")
+    span = range(start, stop + 1, step)
+    if len(span) > _MAX_SIZES:
+        raise ValueError(f"--sizes {text!r} lists {len(span)} sizes, over the cap of "
+                         f"{_MAX_SIZES}")
+    return list(span)
 
 
 def _build_one(args):
@@ -177,83 +183,6 @@ def layout_table(sizes, *, sigma: float = 5.0, seed: int = 0, budget=None,
     return table, layouts
 
 
-#: The layouts :func:`execution_table` flies by default (beside the online hybrid).
-EXECUTION_PLANS = ("hex", "compact", "capture")
-
-
-def _nanmean(values) -> float:
-    """Mean of the finite entries (NaN when there are none), without numpy's warning."""
-    v = np.asarray(values, float)
-    ok = np.isfinite(v)
-    return float(v[ok].mean()) if ok.any() else np.nan
-
-
-def execution_table(layouts: dict, sizes, *, trials: int = 10, seed: int = 0,
-                    plans=EXECUTION_PLANS, scenario: Scenario | None = None,
-                    progress: bool = False, scheduler=None) -> pd.DataFrame:
-    """The online hybrid and planned flight of each layout in ``plans``, for each ``N``.
-
-    One row per (n, plan): means over ``trials`` of achieved coverage at ``t_arrive``,
-    deployed count, last-hover time and the makespan lower bound (planned rows; for the online
-    hybrid the bound to the slots it ended up using, where every UAV got one), collisions;
-    the time to the full barrier (mean over the ``full_barrier_trials`` trials where every UAV
-    deployed, NaN if none), the deployed count and coverage at the threat's arrival.
-    With ``scheduler`` every row is one job on that Dask cluster.
-    """
-    from analysis.execution import execute_plan
-
-    sc = scenario or Scenario()
-    r = sc.safety_radius
-    rows = []
-    jobs = [(n, None) for n in sizes] + [(n, p) for n in sizes for p in plans
-                                         if (n, p) in layouts]
-    if scheduler is not None:
-        from analysis.experiment.runner import map_chunks
-
-        done = map_chunks(_execute_one, [(sc, layouts[(n, p)] if p else None, n, trials, seed)
-                                         for n, p in jobs],
-                          scheduler=scheduler, progress=progress, desc="execution")
-    elif progress:
-        from tqdm import tqdm
-
-        jobs = tqdm(jobs, desc="execution", unit="plan")
-    for i, (n, p) in enumerate(jobs):
-        ex = (done[i] if scheduler is not None else
-              execute_plan(sc, layouts[(n, p)] if p else None, n, trials=trials, seed=seed))
-        t = ex.last_hover_s
-        b = ex.makespan_bound_s
-        ok = np.isfinite(b) & np.isfinite(t)
-        rows.append({
-            "n": n, "plan": "online hybrid" if p is None else f"planned {p}",
-            "trials": trials,
-            "coverage_pct": float(np.mean(ex.coverage_pct)),
-            "coverage_bound_pct": 100 * bounds.union_area_max(n, r) / voronoi_reference(n, r),
-            "deployed": float(np.mean(ex.deployed)),
-            "last_hover_s": float(np.nanmean(t)) if np.isfinite(t).any() else np.nan,
-            "makespan_bound_s": float(np.mean(b[ok])) if ok.any() else np.nan,
-            "time_over_bound": float(np.mean(t[ok] / b[ok])) if ok.any() else np.nan,
-            "collisions": float(np.mean(ex.collisions)),
-            "time_to_full_barrier_s": _nanmean(ex.time_to_full_barrier_s),
-            "full_barrier_trials": int(np.isfinite(ex.time_to_full_barrier_s).sum()),
-            "deployed_at_arrival": float(np.mean(ex.deployed_at_arrival)),
-            "coverage_at_arrival_pct": float(np.mean(ex.coverage_at_arrival_pct)),
-        })
-    import pandas as pd
-
-    df = pd.DataFrame(rows)
-    gap = df["coverage_bound_pct"] - df["coverage_pct"]
-    df["coverage_gap_pct"] = gap.where(gap.abs() > 1e-9, 0.0)  # no "-0.00" from rounding
-    return df.sort_values(["n", "plan"]).reset_index(drop=True)
-
-
-def _execute_one(job):
-    """One execution row's flights (a job of :func:`execution_table` on a scheduler)."""
-    from analysis.execution import execute_plan
-
-    sc, layout, n, trials, seed = job
-    return execute_plan(sc, layout, n, trials=trials, seed=seed)
-
-
 def capture_table(sizes, sigmas, *, seed: int = 0, budget=None,
                   scenario: Scenario | None = None, progress: bool = False,
                   layouts: dict | None = None, scheduler=None) -> pd.DataFrame:
@@ -294,70 +223,6 @@ def capture_table(sizes, sigmas, *, seed: int = 0, budget=None,
     import pandas as pd
 
     return pd.DataFrame(rows)
-
-
-def coverage_time_table(n: int, *, trials: int = 20, seed: int = 0,
-                        algorithms=COVERAGE_TIME_ALGORITHMS, scenario: Scenario | None = None,
-                        times_s=None) -> pd.DataFrame:
-    """Coverage over time of each executor and the coverage-over-time bound for its trials.
-
-    Every algorithm flies the same ``trials`` trials (same starts, seed ``seed``). Achieved:
-    UAVs hovering on the plane by ``t`` (from their hover steps) and the union area of their
-    disks (:func:`analysis.metrics.deployed_curve`). Bound: the largest number of UAVs that
-    can be at rest on distinct slots by ``t`` from the trial's starts
-    (:func:`planner.bounds.coverage_time.coverage_time_bound`), over the layout's slots for a
-    planned algorithm and over the slots the run ended up using for a two-phase one (which
-    only learns its slots in flight).
-
-    Returns
-    -------
-    DataFrame, one row per (algorithm, trial, time): ``algorithm``, ``trial``, ``t_s``,
-    ``deployed``, ``coverage_pct``, ``bound_count``, ``bound_coverage_pct`` (coverage in % of
-    the Voronoi reference ``N 2 sqrt(3) R_s^2``); ``attrs["t_arrive"]`` holds the threat's
-    arrival time.
-    """
-    import pandas as pd
-
-    from analysis.experiment.runner import simulate_chunk
-    from analysis.metrics import deployed_curve
-    from baselines.registry import parse_algorithm
-    from planner.bounds.coverage_time import coverage_time_bound
-    from planner.model import checks
-
-    n = checks.count("n", n)
-    trials = checks.count("trials", trials)
-    seed = checks.seed("seed", seed)
-    algorithms = [parse_algorithm(a) for a in algorithms]
-    if not algorithms:
-        raise ValueError("algorithms must name at least one algorithm")
-    sc = scenario or Scenario()
-    if times_s is None:
-        times_s = np.arange(sc.arrive_steps + 1) * sc.dt
-    t = np.asarray(times_s, dtype=float)
-    ref = voronoi_reference(n, sc.safety_radius)
-    frames = []
-    for alg in algorithms:
-        res = simulate_chunk(alg, sc, n, seed, 0, trials).result
-        curve = deployed_curve(res, t)
-        for k in range(trials):
-            if alg.planned:
-                slots = res.slot[k]  # the layout's slots (each UAV's own)
-            else:
-                slots = res.slot[k][np.all(np.isfinite(res.slot[k]), axis=1)]
-            if len(slots):
-                b = coverage_time_bound(sc, res.start[k], slots)
-                count = b.count_at(t)
-                area = b.area_at(t)
-            else:
-                count, area = np.zeros(len(t), int), np.zeros(len(t))
-            frames.append(pd.DataFrame({
-                "algorithm": alg.value, "trial": k, "t_s": t,
-                "deployed": curve.deployed[k], "coverage_pct": curve.coverage_pct[k],
-                "bound_count": count, "bound_coverage_pct": 100 * area / ref}))
-    df = pd.concat(frames, ignore_index=True)
-    df.attrs["t_arrive"] = sc.t_arrive
-    df.attrs["n"] = n
-    return df
 
 
 def _parser():
@@ -424,13 +289,26 @@ def _check_work(args, sc) -> None:
                advice="fewer sizes or trials")
 
 
+#: The columns of the execution table :func:`format_execution` prints.
+EXECUTION_COLUMNS = ("n", "plan", "coverage_pct", "coverage_bound_pct", "coverage_gap_pct",
+                     "deployed", "last_hover_s", "makespan_bound_s", "time_over_bound",
+                     "collisions")
+
+
+def format_execution(ex_df) -> str:
+    """The execution table as the CLI prints it: two decimals, "—" where a value is
+    undefined (no trial reached it), as the other tables of the project print it."""
+    import pandas as pd
+
+    with pd.option_context("display.width", 160, "display.max_rows", 200):
+        return ex_df[list(EXECUTION_COLUMNS)].round(2).to_string(index=False, na_rep="—")
+
+
 def main(argv: list[str] | None = None) -> int:
     return run_main(_parser(), _main, argv)
 
 
 def _main(args) -> int:
-    import pandas as pd
-
     from analysis.figures import comparison as compare_plots
     from planner.io import atomic_write
 
@@ -459,10 +337,7 @@ def _main(args) -> int:
               compare_plots.plot_capture(cap_df, out / "capture_vs_sigma.png"),
               compare_plots.plot_makespan(ex_df, out / "makespan_vs_bound.png"),
               compare_plots.plot_gallery(sc, layouts, args.sizes, out / "layout_gallery.png")]
-    cols = ["n", "plan", "coverage_pct", "coverage_bound_pct", "coverage_gap_pct", "deployed",
-            "last_hover_s", "makespan_bound_s", "time_over_bound", "collisions"]
-    with pd.option_context("display.width", 160, "display.max_rows", 200):
-        print(ex_df[cols].round(2).to_string(index=False))
+    print(format_execution(ex_df))
     print(f"\nwrote {', '.join(str(f) for f in files)}")
     print(f"wall time {time.perf_counter() - t0:.1f} s")
     return 0

@@ -214,7 +214,7 @@ def output_path(option: str, value: str | None, *, directory: bool = False,
     if path.exists() and not (path.is_dir() if directory else path.is_file()) \
             and not (not directory and path.is_dir()):
         if directory and path.is_file():
-            raise UsageError(f"{option} {value!r} exists and is not a folder")
+            raise UsageError(f"{option} {value!r} is a file, not a folder")
         raise UsageError(f"{option} {value!r} exists and is not a "
                          f"{'folder' if directory else 'regular file'} (a device, socket or "
                          "pipe is not written to)")
@@ -223,12 +223,17 @@ def output_path(option: str, value: str | None, *, directory: bool = False,
             raise UsageError(f"{option} {value!r} exists and is not a folder")
         probe = path if path.exists() else _existing_parent(path)
         if not probe.is_dir():
-            raise UsageError(f"{option} {value!r}: {str(probe)!r} is not a folder")
+            what = "a file, not a folder" if probe.is_file() else "not a folder"
+            raise UsageError(f"{option} {value!r}: {str(probe)!r} is {what}")
     else:
         if path.is_dir():
             raise UsageError(f"{option} {value!r} is a folder, not a file")
         probe = path.parent if str(path.parent) else Path(".")
         if not probe.is_dir():
+            # the nearest part of the path that exists: a file there cannot hold a folder
+            block = next((a for a in (probe, *probe.parents) if a.exists()), None)
+            if block is not None and not block.is_dir():
+                raise UsageError(f"{option} {value!r}: {str(block)!r} is a file, not a folder")
             raise UsageError(f"{option} {value!r}: folder {str(probe)!r} does not exist")
         if path.exists() and not os.access(path, os.W_OK):
             raise UsageError(f"{option} {value!r} is not writable")
