@@ -136,8 +136,9 @@ def plot_makespan(execution_df, path):
 
     (a) absolute times: one bound line per layout (they nearly coincide: every layout's slots
     are about as far from the start box); (b) the ratio achieved / bound of the planned
-    flights. The online hybrid has no bound of its own; its points are labelled with the
-    number of UAVs that deployed, because its last hover is earlier only where fewer deployed.
+    flights, drawn as the plan's line in (a) (one legend entry per plan). The online hybrid
+    has no bound of its own; its points are labelled with the number of UAVs that deployed,
+    because its last hover is earlier only where fewer deployed.
     """
     fig, (a, b) = plt.subplots(1, 2, figsize=(12, 4.4))
     dashes = {"hex": (0, (5, 2)), "compact": (0, (1, 1.5)), "capture": (0, (3, 1, 1, 1))}
@@ -146,13 +147,14 @@ def plot_makespan(execution_df, path):
         col, mk, ls = _plan_style(plan)
         g = g.sort_values("n")
         x = g["n"] + dx[plan]
-        a.plot(x, g["last_hover_s"], marker=mk, color=col, ls=ls,
-               label=f"{plan}: last hover")
+        # one legend entry per plan: its last hover in (a) and, drawn alike, its ratio in
+        # (b) (unlabelled there, so the plan is not listed twice)
+        a.plot(x, g["last_hover_s"], marker=mk, color=col, ls=ls, label=plan)
         m = plan.removeprefix("planned ")
         if plan.startswith("planned"):
             a.plot(x, g["makespan_bound_s"], color=col, ls=dashes.get(m, "--"), lw=1.3,
                    label=f"{plan}: lower bound")
-            b.plot(x, g["time_over_bound"], marker=mk, color=col, label=plan)
+            b.plot(x, g["time_over_bound"], marker=mk, color=col, ls=ls)
         else:
             for n, t, d in zip(g["n"], g["last_hover_s"], g["deployed"]):
                 if np.isfinite(t):
