@@ -28,53 +28,20 @@ closer than ``d_safe`` at any instant), and the results count collisions and vio
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 
 import numpy as np
 
 from planner.model import checks
 from planner.model.scenario import Scenario
+from planner.replan import (DETOUR_OFFSET, LEG_HORIZON_S, STAY_TOLERANCE, BrakeResult,
+                            brake_to_rest, detour_legs, reassign_survivors, replan_slots,
+                            stay_assignment)
 
 __all__ = ["LossModel", "parse_loss", "choose_lost", "loss_stream", "replan_slots",
-           "stay_assignment",
-           "BrakeResult", "brake_to_rest", "FaultResult", "fly_with_loss"]
-
-#: [m] a survivor this close to a slot of the new barrier counts as already on it
-STAY_TOLERANCE = 1e-6
-#: [s] most time one leg of the re-planned flight may take (it stops once all hover)
-LEG_HORIZON_S = 120.0
-#: detour plane's distance from the barrier plane, in units of ``d_safe``
-DETOUR_OFFSET = 2.0
-
-
-def _detour(scenario: Scenario, pos: np.ndarray, goals: np.ndarray):
-    """The waypoints of the three legs that take the movers around the barrier.
-
-    Hovering neighbours on the barrier are ``2 R_s`` apart (4 m by default), so a straight
-    in-plane line between two of them passes at most ``R_s`` from each: with the default
-    ``R_s = d_safe`` no margin is left, and the safety filter (which keeps ``d_safe`` plus
-    1e-6 m) stops the mover there. So a survivor that must move and is on the barrier plane
-    leaves it first: (1) along the normal to the *detour plane*, ``DETOUR_OFFSET d_safe`` on
-    the asset's side of the barrier (where the swarm came from); every mover then flies (2)
-    to the point of the detour plane opposite its new slot, and (3) along the normal onto
-    the slot. Movers off the plane (still in transit at the loss) hold still in leg 1.
-    Survivors that stay have zero-length legs and hover throughout. Yields ``(trials, m, 3)``
-    waypoints per leg.
-
-    Leg 2 keeps the assignment's sum-of-squares optimality among the movers: its starts and
-    ends are the movers' positions and slots shifted along the normal, and the slots all lie
-    on one plane, so every assignment's cost changes by the same amount.
-    """
-    nrm = np.asarray(scenario.normal, float)
-    h = DETOUR_OFFSET * scenario.safe_distance
-    stays = np.linalg.norm(goals - pos, axis=-1) <= STAY_TOLERANCE
-    off = scenario.plane_offset(pos)
-    on_plane = np.abs(off) <= scenario.plane_tolerance
-    entry = np.where(on_plane[..., None], pos + (h - off)[..., None] * nrm, pos)
-    above = goals + h * nrm
-    for waypoints in (entry, above, goals):
-        yield np.where(stays[..., None], goals, waypoints)
+           "stay_assignment", "reassign_survivors", "detour_legs", "BrakeResult",
+           "brake_to_rest", "FaultResult", "fly_with_loss", "STAY_TOLERANCE", "LEG_HORIZON_S",
+           "DETOUR_OFFSET"]
 
 
 @dataclass(frozen=True)
@@ -177,93 +144,6 @@ def choose_lost(loss: LossModel, n: int, trials: int, rng: np.random.Generator) 
     return lost
 
 
-def _enclosing_radius(plane_points: np.ndarray, r: float) -> float:
-    return float(np.linalg.norm(plane_points, axis=1).max() + r)
-
-
-def replan_slots(scenario: Scenario, layout, m: int, *, budget=None, seed: int = 0):
-    """The barrier of ``m`` slots for the survivors of ``layout`` (module docstring, step 2).
-
-    Returns ``(slots_world (m, 3), how)`` with ``how`` ``"subset"`` or ``"fresh"``."""
-    from planner.layouts.build import build_layout
-
-    m = checks.count("survivors", m)
-    if m > layout.n:
-        raise ValueError(f"survivors ({m}) cannot exceed the layout's {layout.n} slots")
-    r = scenario.safety_radius
-    keep = np.argsort(np.linalg.norm(layout.slots_plane, axis=1), kind="stable")[:m]
-    subset_plane = layout.slots_plane[keep]
-    fresh = build_layout(scenario, layout.method, m, seed=seed, budget=budget)
-    if _enclosing_radius(fresh.slots_plane, r) < _enclosing_radius(subset_plane, r) - 1e-9:
-        return fresh.slots_world, "fresh"
-    return layout.slots_world[keep], "subset"
-
-
-def stay_assignment(positions: np.ndarray, slots_world: np.ndarray) -> np.ndarray:
-    """Lexicographic assignment (module docstring, step 3): ``(m,)`` slot index per survivor,
-    fewest moved first, then least sum of squared distances."""
-    from scipy.optimize import linear_sum_assignment
-    from scipy.spatial.distance import cdist
-
-    p = checks.finite_array("positions", positions, (3,))
-    q = checks.finite_array("slots_world", slots_world, (3,))
-    d2 = cdist(p, q, "sqeuclidean")
-    big = 1.0 + float(d2.sum())  # above any assignment's sum of squares
-    cost = d2 + big * (d2 > STAY_TOLERANCE ** 2)
-    rows, cols = linear_sum_assignment(cost)
-    out = np.empty(len(p), dtype=np.int64)
-    out[rows] = cols
-    return out
-
-
-@dataclass(frozen=True)
-class BrakeResult:
-    """The survivors braking in line to rest, with the executor's safety and kinematic
-    accounts of it (the same attributes as a :class:`~planner.executor.result.RunResult`'s).
-    """
-
-    scenario: Scenario
-    steps: int
-    final_pos: np.ndarray
-    final_vel: np.ndarray
-    collisions: np.ndarray
-    violations: np.ndarray
-    min_pair_distance: np.ndarray
-    max_speed_mps: np.ndarray
-    max_accel_mps2: np.ndarray
-    min_altitude_m: np.ndarray
-    ground_contacts: np.ndarray
-
-
-def brake_to_rest(scenario: Scenario, pos: np.ndarray, vel: np.ndarray) -> BrakeResult:
-    """Every UAV brakes in line at ``a_max`` until it is at rest: ``v <- v - min(|v|,
-    a_max dt) v/|v|``, ``x <- x + v dt``, the move of the executor's step. It is the safety
-    filter's own fallback, so for a swarm that flew behind the filter the braking corridors
-    are clear of each other and of the ground (docs/model.md §3.3); the continuous-time pair
-    account and the kinematic audit of the executor check it here, step by step (a few
-    steps of ``(batch, n, 3)`` arrays)."""
-    from planner.executor import audit, safety
-
-    p = checks.finite_array("positions", pos, (3,)).reshape(-1, pos.shape[-2], 3).copy()
-    v = checks.finite_array("velocities", vel, (3,)).reshape(p.shape).copy()
-    dt, dec = scenario.dt, scenario.a_max * scenario.dt
-    speed = np.linalg.norm(v, axis=-1)
-    unit = np.divide(v, speed[..., None], out=np.zeros_like(v), where=speed[..., None] > 0)
-    steps = int(np.ceil(float(speed.max(initial=0.0)) / dec - 1e-12))
-    tally = safety.start_tally(p, scenario)
-    kin = audit.start_audit(p, scenario)
-    for _ in range(steps):  # over steps, not UAVs
-        speed = np.maximum(speed - dec, 0.0)
-        v_new = unit * speed[..., None]
-        p_new = p + v_new * dt
-        tally = safety.tally_step(tally, p, p_new, scenario)
-        kin = audit.audit_step(kin, p, p_new, v, v_new, scenario)
-        p, v = p_new, v_new
-    return BrakeResult(scenario, steps, p, v, tally.collisions, tally.violations,
-                       tally.min_pair, kin.max_speed, kin.max_accel, kin.min_altitude,
-                       kin.ground_contacts)
-
-
 @dataclass(frozen=True)
 class FaultResult:
     """A planned flight with a loss and its re-plan.
@@ -273,8 +153,8 @@ class FaultResult:
     before : RunResult — the flight of all ``n`` UAVs up to the loss
     stop : BrakeResult or None — the survivors braking to rest (None: they were at rest)
     legs : tuple of three RunResult — the survivors' re-planned flight from rest, around the
-        barrier (:func:`_detour`): off the plane, across, onto the new slots; each leg
-        starts where and when the previous one settled
+        barrier (:func:`planner.replan.detour_legs`): off the plane, across, onto the new
+        slots; each leg starts where and when the previous one settled
     lost : (trials, n) bool
     survivors : (trials, m) int — the survivors' indices among the ``n``
     replan : list of str — ``"subset"`` or ``"fresh"`` per trial
@@ -424,11 +304,24 @@ def fly_with_loss(scenario: Scenario, layout, rngs: list[np.random.Generator], l
     Each leg of the survivors' flight stops once every survivor hovers, and after at most
     :data:`LEG_HORIZON_S`.
     """
-    from planner.executor.engine import run
-    from planner.executor.reference import straight_line_reference
-    from planner.executor.tracking import TrackingLaw
+    lost, m = _lost_uavs(scenario, layout, rngs, loss, loss_rng)
+    t_loss = float(loss.time_s)
+    before, survivors, pos, vel = _at_loss(scenario, layout, rngs, lost, t_loss, record)
+    stop = None
+    if np.any(vel != 0):  # brake in line to rest (module docstring, step 1)
+        stop = brake_to_rest(scenario, pos, vel)
+        pos = stop.final_pos
+    goals, moved, replan_s, how = reassign_survivors(scenario, layout, pos, m,
+                                                     budget=budget, seed=seed)
+    legs = _fly_legs(scenario, m, rngs, pos, goals, record)
+    return FaultResult(before, stop, legs, lost, survivors, how, moved, replan_s, t_loss,
+                       goals)
+
+
+def _lost_uavs(scenario, layout, rngs, loss, loss_rng) -> tuple[np.ndarray, int]:
+    """The inputs of :func:`fly_with_loss` checked, and ``(lost (trials, n) bool, m)``: the
+    UAVs lost per trial and the survivors' number, the same in every trial."""
     from planner.layouts.base import Layout
-    from planner.plan import fly_plan
 
     if not isinstance(scenario, Scenario):
         raise ValueError(f"scenario must be a Scenario, got {type(scenario).__name__}")
@@ -438,14 +331,19 @@ def fly_with_loss(scenario: Scenario, layout, rngs: list[np.random.Generator], l
         raise ValueError(f"loss must be a LossModel (parse_loss('4@22')), got {loss!r}")
     n = layout.n
     loss.check_against(n)
-    trials = len(rngs)
-    lost = choose_lost(loss, n, trials, loss_rng)
+    lost = choose_lost(loss, n, len(rngs), loss_rng)
     counts = lost.sum(axis=1)
     if len(set(counts.tolist())) != 1:
         raise ValueError("fly_with_loss: the trials lose different numbers of UAVs (a loss "
                          "rate): run them one trial at a time")
-    m = n - int(counts[0])
-    t_loss = float(loss.time_s)
+    return lost, n - int(counts[0])
+
+
+def _at_loss(scenario, layout, rngs, lost, t_loss: float, record: bool):
+    """The full swarm's flight up to ``t_loss``, and ``(before, survivors, pos, vel)``: the
+    survivors' indices and their positions and velocities at the loss."""
+    from planner.plan import fly_plan
+
     if t_loss > 0:
         before, _ = fly_plan(scenario, layout.slots_world, rngs, horizon_s=t_loss,
                              record=record)
@@ -459,25 +357,19 @@ def fly_with_loss(scenario: Scenario, layout, rngs: list[np.random.Generator], l
     if t_loss == 0:
         pos = np.take_along_axis(before.start, take, axis=1)
         vel = np.zeros_like(pos)
+    return before, survivors, pos, vel
 
-    stop = None
-    if np.any(vel != 0):  # brake in line to rest (module docstring, step 1)
-        stop = brake_to_rest(scenario, pos, vel)
-        pos = stop.final_pos
-    goals = np.empty_like(pos)
-    moved, replan_s = np.zeros(trials, np.int64), np.zeros(trials)
-    t0 = time.perf_counter()
-    slots, kind = replan_slots(scenario, layout, m, budget=budget, seed=seed)  # same for all
-    layout_s = time.perf_counter() - t0
-    for b in range(trials):  # each trial's survivors are assigned to the new barrier
-        t0 = time.perf_counter()
-        assign = stay_assignment(pos[b], slots)
-        replan_s[b] = layout_s + time.perf_counter() - t0
-        goals[b] = slots[assign]
-        moved[b] = int((np.linalg.norm(goals[b] - pos[b], axis=1) > STAY_TOLERANCE).sum())
-    how = [kind] * trials
+
+def _fly_legs(scenario, m: int, rngs, pos: np.ndarray, goals: np.ndarray,
+              record: bool) -> tuple:
+    """The survivors' three legs around the barrier (module docstring, step 4), each from
+    rest to rest, starting where the previous one settled."""
+    from planner.executor.engine import run
+    from planner.executor.reference import straight_line_reference
+    from planner.executor.tracking import TrackingLaw
+
     legs = []
-    for waypoints in _detour(scenario, pos, goals):  # three legs, each from rest to rest
+    for waypoints in detour_legs(scenario, pos, goals):  # three legs, each from rest to rest
         starts = pos
         reference = straight_line_reference(scenario, starts, waypoints)
         leg = run(scenario, m, rngs, law=TrackingLaw(), starts=starts, slots=waypoints,
@@ -485,5 +377,4 @@ def fly_with_loss(scenario: Scenario, layout, rngs: list[np.random.Generator], l
                   slot_separation=scenario.safe_distance)
         legs.append(leg)
         pos = leg.final_pos
-    return FaultResult(before, stop, tuple(legs), lost, survivors, how, moved, replan_s,
-                       t_loss, goals)
+    return tuple(legs)
