@@ -17,7 +17,8 @@ SLOW_FILES = {
     "test_html_view.py": "renders the view in headless Chromium",
 }
 SLOW_TESTS = {
-    "test_hex_large_n_is_fast_and_feasible": "hex layout at N = 10 000",
+    "test_hex_at_ten_thousand_is_feasible_and_no_worse_than_the_plain_lattice":
+        "hex layout at N = 10 000",
     "test_multiscale_sum_of_squares_on_the_scaled_engagement_at_2000": "assignment at N = 2000",
 }
 

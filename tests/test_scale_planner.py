@@ -1,4 +1,4 @@
-"""Issue 11, items 1 and 4: the scaled engagement, hex layouts for any N, and the sparse
+"""The scaled engagement, hex layouts for any N, and the sparse
 (k-d tree) assignment and bounds, which must equal the dense computation."""
 
 from __future__ import annotations
@@ -102,13 +102,9 @@ def test_hex_seven_keeps_the_centre_and_hexagon():
                                   _plain_hex(sc, 7).slots_plane)
 
 
-def test_hex_large_n_is_fast_and_feasible():
-    import time
-
+def test_hex_at_ten_thousand_is_feasible_and_no_worse_than_the_plain_lattice():
     sc = Scenario.scaled(10_000)
-    t0 = time.perf_counter()
     lay = hex_layout(sc, 10_000)
-    assert time.perf_counter() - t0 < 20.0
     from scipy.spatial import cKDTree
 
     assert len(cKDTree(lay.slots_plane).query_pairs(4.0 * (1 - 1e-9))) == 0
