@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from planner.bounds import makespan as bounds
+from planner.bounds import reach as bounds
 from planner.assign import min_sum_squares_assignment
 from planner.bounds.geometry import (capture_max, enclosing_radius_min, oler_max_points,
                                      union_area_max)

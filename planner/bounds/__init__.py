@@ -3,8 +3,9 @@
 - :mod:`planner.bounds.geometry` — area, capture probability, enclosing radius;
 - :mod:`planner.bounds.rest` — minimum arrival and rest-to-rest steps (closed form);
 - :mod:`planner.bounds.makespan` — the deployment makespan: rest to rest by bottleneck
-  assignment (the one reported), and the arrival bound by SOCP (imports cvxpy, so it is not
-  loaded with this package);
+  assignment (the one reported), and the arrival bound on the reachability of
+  :mod:`planner.bounds.reach` (an SOCP: imports cvxpy, so neither is loaded with this
+  package);
 - :mod:`planner.bounds.coverage_time` — coverage over time: how many UAVs can be at rest on
   distinct slots by each time (bipartite matching).
 """

@@ -40,7 +40,9 @@ __all__ = [
 TIE_TOLERANCE_M = 1e-6
 
 
-def _check_dynamics(dt, v_max, a_max, arrive_tol=None) -> None:
+def check_dynamics(dt, v_max, a_max, arrive_tol=None) -> None:
+    """Refuse a non-positive or non-finite ``dt``, ``v_max``, ``a_max`` (and ``arrive_tol``
+    when given), naming it."""
     checks.positive("dt", dt)
     checks.positive("v_max", v_max)
     checks.positive("a_max", a_max)
@@ -48,14 +50,16 @@ def _check_dynamics(dt, v_max, a_max, arrive_tol=None) -> None:
         checks.positive("arrive_tol", arrive_tol)
 
 
-def _vec3(name: str, value) -> np.ndarray:
+def vector3(name: str, value) -> np.ndarray:
+    """``value`` as a finite 3-vector, else ``ValueError`` naming ``name``."""
     arr = checks.finite_array(name, value)
     if arr.shape != (3,):
         raise ValueError(f"{name} must be a 3-vector, got shape {arr.shape}")
     return arr
 
 
-def _check_speed(name: str, velocities: np.ndarray, v_max: float) -> None:
+def check_speed(name: str, velocities: np.ndarray, v_max: float) -> None:
+    """Refuse velocities ``(..., 3)`` faster than ``v_max`` (to ``1e-9`` relative)."""
     speed = np.linalg.norm(velocities, axis=-1)
     if np.any(speed > v_max * (1 + 1e-9)):
         raise ValueError(f"{name} exceeds v_max = {v_max} m/s (max speed "
@@ -119,7 +123,7 @@ def covered_distance_from_rest(steps, *, dt: float, v_max: float, a_max: float):
     -------
     float or ndarray, m (same shape as ``steps``)
     """
-    _check_dynamics(dt, v_max, a_max)
+    check_dynamics(dt, v_max, a_max)
     k = np.asarray(steps)
     if not np.issubdtype(k.dtype, np.integer) or np.any(k < 0):
         raise ValueError("steps must be integers >= 0")
@@ -165,16 +169,18 @@ def min_arrival_steps_from_rest(distance, *, dt: float, v_max: float, a_max: flo
     -------
     int or ndarray of int64 (same shape as ``distance``)
     """
-    _check_dynamics(dt, v_max, a_max, arrive_tol)
+    check_dynamics(dt, v_max, a_max, arrive_tol)
     d = checks.finite_array("distance", distance)
     if np.any(d < 0):
         raise ValueError("distance must be >= 0")
-    k = _steps_from_rest(d, dt, v_max, a_max, arrive_tol)
+    k = min_arrival_steps_unchecked(d, dt, v_max, a_max, arrive_tol)
     return int(k) if k.ndim == 0 else k
 
 
-def _steps_from_rest(d: np.ndarray, dt: float, v_max: float, a_max: float,
-                     arrive_tol: float) -> np.ndarray:
+def min_arrival_steps_unchecked(d: np.ndarray, dt: float, v_max: float, a_max: float,
+                                arrive_tol: float) -> np.ndarray:
+    """:func:`min_arrival_steps_from_rest` of distances ``d`` (an array, ``>= 0``) without the
+    input checks, for callers that have made them; int64 of the shape of ``d``."""
     q = a_max * dt * dt
     J = _ramp_steps(dt, v_max, a_max)
     s_ramp_end = 0.5 * q * J * (J + 1.0)
@@ -215,7 +221,7 @@ def rest_to_rest_distance(steps, *, dt: float, v_max: float, a_max: float):
     Every shorter distance is reachable too (scale the speeds down), so the positions a UAV
     at rest can be at rest at after ``k`` steps form the ball of radius ``R_k``.
     """
-    _check_dynamics(dt, v_max, a_max)
+    check_dynamics(dt, v_max, a_max)
     k = np.asarray(steps)
     if not np.issubdtype(k.dtype, np.integer) or np.any(k < 0):
         raise ValueError("steps must be integers >= 0")
@@ -250,7 +256,7 @@ def rest_to_rest_steps(distance, *, dt: float, v_max: float, a_max: float,
     -------
     int or ndarray of int (same shape as ``distance``)
     """
-    _check_dynamics(dt, v_max, a_max)
+    check_dynamics(dt, v_max, a_max)
     checks.positive("arrive_tol", arrive_tol, allow_zero=True)
     d = checks.finite_array("distance", distance)
     if np.any(d < 0):
