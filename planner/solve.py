@@ -14,168 +14,30 @@ an interactive 3D view of that flight (:mod:`planner.export.html`).
 from __future__ import annotations
 
 import math
-import re
 import sys
 import time
 
-from planner.cli import (Parser, UsageError, add_force_option, add_scenario_option, emit,
-                         nonnegative_float, nonnegative_int, output_path, positive_float,
-                         positive_int, run_main, scenario_from)
+from planner.cli import emit, run_main, scenario_from
+from planner.solve_args import (METHODS, build_parser, checked_outputs, checked_work,
+                                negative_origin)
 
 __all__ = ["main", "format_report"]
 
-_METHODS = ("grid", "hex", "compact", "capture")  # planner.layouts.base.Method values
-
-
-def _parser() -> Parser:
-    p = Parser(
-        prog="python -m planner.solve",
-        description="Plan a UAV barrier on the intercept plane: layouts (grid = the paper's "
-                    "polar-grid greedy, hex = hexagonal lattice, compact = minimum enclosing "
-                    "radius NLP, capture = maximum Gaussian capture probability NLP), their "
-                    "metrics and provable bounds; with --simulate, fly them and compare with "
-                    "the paper's online hybrid. Same seed, same layouts, on any machine.")
-    p.add_argument("--n", type=positive_int, default=20, help="number of UAVs / slots")
-    p.add_argument("--method", action="append", choices=_METHODS,
-                   help="layout method to compute (repeatable; default: all four)")
-    p.add_argument("--sigma", type=positive_float, default=5.0,
-                   help="std. dev. [m] of the threat's crossing point on the plane")
-    p.add_argument("--min-altitude", type=nonnegative_float, default=None,
-                   help="lowest admissible slot altitude above ground [m] (default: the "
-                        "scenario's, 1 m in the paper's scenario)")
-    p.add_argument("--seed", type=nonnegative_int, default=0,
-                   help="root seed of the layout search and of the simulated trials")
-    add_scenario_option(p)
-    p.add_argument("--time-cap", type=positive_float, default=None, metavar="S",
-                   help="opt-in wall-clock cap [s] per NLP search; with it, results may "
-                        "depend on the machine's speed (default: none, the search stops "
-                        "on its count budget)")
-    p.add_argument("--simulate", action="store_true", help="also fly the layouts")
-    p.add_argument("--trials", type=positive_int, default=10, help="trials for --simulate")
-    p.add_argument("--json", metavar="PATH", help="write results as JSON ('-' = stdout)")
-    p.add_argument("--plot", metavar="PATH.png", help="write a PNG of the layouts")
-    p.add_argument("--save-plan", metavar="PATH.json",
-                   help="write the plan of one layout (scenario, slots, assignment of trial "
-                        "0's starts, bounds) for planner.simulate --plan")
-    p.add_argument("--plan-method", choices=_METHODS, default=None,
-                   help="layout saved by --save-plan, exported by --export and shown by "
-                        "--html (default: compact if computed, else the first method)")
-    p.add_argument("--export", metavar="DIR", default=None,
-                   help="write the plan-method layout's flight-stack files to DIR (needs "
-                        "--origin): per UAV a QGroundControl .plan, a QGC WPL 110 "
-                        ".waypoints and its timed reference CSV (t, x, y, z, lat, lon, alt), "
-                        "and report.md/report.png validating its flight through the "
-                        "executor (trial 0 of --seed), export.json last. DIR must be new, "
-                        "empty, or hold an earlier export: that export's files are replaced "
-                        "(and ones the new export does not write removed); any other "
-                        "non-empty folder is refused before any work")
-    p.add_argument("--origin", metavar="LAT,LON,ALT", type=_origin_arg, default=None,
-                   help="WGS-84 latitude and longitude [deg] and altitude [m, AMSL] of the "
-                        "local frame's origin (x east, y north, z up; the ground z = 0 "
-                        "passes through it), e.g. 47.397742,8.545594,488 or "
-                        "-33.8568,151.2153,5; for --export")
-    p.add_argument("--html", metavar="FILE.html", default=None,
-                   help="with --simulate: write a self-contained interactive 3D page "
-                        "(plotly, no network) of the plan-method layout's flight, trial 0")
-    add_force_option(p)
-    return p
-
-
-def _origin_arg(text: str):
-    """argparse type of ``--origin``: :func:`planner.export.geo.parse_origin`."""
-    import argparse
-
-    from planner.export.geo import parse_origin
-
-    try:
-        return parse_origin(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
-
-
-def _negative_origin(argv: list[str]) -> list[str]:
-    """``--origin -33.86,151.21,40`` as ``--origin=-33.86,151.21,40``: argparse would take a
-    value starting with ``-`` (a southern latitude) for an option and refuse it."""
-    out, k = [], 0
-    while k < len(argv):
-        if argv[k] == "--origin" and k + 1 < len(argv) and re.match(r"-\.?\d", argv[k + 1]):
-            out.append(f"--origin={argv[k + 1]}")
-            k += 2
-        else:
-            out.append(argv[k])
-            k += 1
-    return out
-
-
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
-    return run_main(_parser(), _main, _negative_origin(argv))
-
-
-def _checked_outputs(args) -> None:
-    output_path("--json", args.json)
-    output_path("--plot", args.plot, figure=True)
-    if args.save_plan == "-":
-        raise UsageError("--save-plan needs a file path, not '-'")
-    output_path("--save-plan", args.save_plan)
-    methods = args.method or list(_METHODS)
-    if len(set(methods)) != len(methods):
-        raise UsageError(f"--method must not repeat a method, got {', '.join(methods)}")
-    if args.plan_method and args.plan_method not in methods:
-        raise ValueError(f"--plan-method {args.plan_method} is not among the methods computed "
-                         f"({', '.join(methods)})")
-    if args.export is not None:
-        from planner.export.bundle import check_export_dir
-
-        if args.origin is None:
-            raise UsageError("--export needs --origin LAT,LON,ALT (where the local frame's "
-                             "origin lies on WGS-84)")
-        output_path("--export", args.export, directory=True)
-        check_export_dir(args.export, "--export")
-    elif args.origin is not None:
-        raise UsageError("--origin places the export on WGS-84: give it with --export DIR")
-    if args.html is not None:
-        if not args.simulate:
-            raise UsageError("--html needs --simulate (the page shows the simulated flight)")
-        if args.html == "-":
-            raise UsageError("--html needs a file path, not '-'")
-        output_path("--html", args.html)
-        if not args.html.lower().endswith((".html", ".htm")):
-            raise UsageError(f"--html {args.html!r} must end in .html or .htm")
-
-
-def _checked_work(args, sc) -> None:
-    """Scenario-dependent checks and the resource guards, before any work."""
-    from planner.model import checks
-    from planner.resources import check_layout_size, check_run, check_work
-
-    try:
-        checks.sigma("sigma", args.sigma, sc.safety_radius)
-    except ValueError as exc:
-        raise UsageError(f"--{exc}") from None
-    check_layout_size(args.n, args.method or _METHODS, force=args.force)
-    if args.simulate:  # memory of one batch; work of every batch (online + each layout)
-        from baselines.registry import make_law
-        from planner.executor.engine import uses_sparse
-
-        sparse = all(uses_sparse(make_law(a), sc, args.n) for a in ("hybrid", "planned-hex"))
-        cost = check_run(args.trials, args.n, sc.arrive_steps, force=True,
-                         trials_option="--trials", n_option="--n", sparse=sparse)
-        check_work((1 + len(args.method or _METHODS)) * cost.pair_steps, force=args.force,
-                   what=f"--simulate --trials {args.trials} at --n {args.n}: the runs",
-                   advice="fewer trials")
+    return run_main(build_parser(), _main, negative_origin(argv))
 
 
 def _main(args) -> int:
-    _checked_outputs(args)
+    checked_outputs(args)
     sc = scenario_from(args, min_altitude=args.min_altitude)
-    _checked_work(args, sc)
+    checked_work(args, sc)
     from planner.layouts.nlp import NlpFailure
     from planner.layouts.search import SearchBudget
     from planner.plan import study_layouts
 
     budget = SearchBudget(time_cap_s=args.time_cap)
-    methods = args.method or list(_METHODS)
+    methods = args.method or list(METHODS)
     t0 = time.perf_counter()
     try:
         study = study_layouts(sc, args.n, methods, sigma=args.sigma, seed=args.seed,
