@@ -48,20 +48,12 @@ import numpy as np
 import shapely
 from scipy.spatial import QhullError, Voronoi
 
-from planner.model.geometry import (AREA_CORRECTION, HEX_DENSITY, QUAD_SEGS, disk_polygons,
-                              min_pair_distance, voronoi_reference)
 from planner.layouts.lattice import hex_points
+from planner.model.geometry import (AREA_CORRECTION, HEX_DENSITY, QUAD_SEGS, disk_polygons,
+                                    min_pair_distance, voronoi_reference)
 
-__all__ = [
-    "HEX_DENSITY",
-    "CellStats",
-    "bounded_cells",
-    "hull_region",
-    "disk_region",
-    "cell_stats",
-    "hex_patch",
-    "hex_cell_area",
-]
+__all__ = ["HEX_DENSITY", "CellStats", "bounded_cells", "hull_region", "disk_region",
+           "cell_stats", "hex_patch", "hex_cell_area"]
 
 #: Box points sit at ``c ± _BOX_FACTOR * B`` per axis; any factor > 3/sqrt(2) is exact.
 _BOX_FACTOR = 10.0
@@ -69,8 +61,6 @@ _EMPTY = shapely.Polygon()
 
 
 # ----------------------------------------------------------------------------- validation
-
-
 def _check_points(points) -> np.ndarray:
     try:
         pts = np.asarray(points, dtype=float)
@@ -107,8 +97,6 @@ def _check_region(region) -> shapely.Geometry:
 
 
 # ----------------------------------------------------------------------------- cells
-
-
 def _scene_ball(pts: np.ndarray, region) -> tuple[np.ndarray, float]:
     """Centre ``(2,)`` [m] and radius [m] of a ball holding ``pts`` and ``region``."""
     rx0, ry0, rx1, ry1 = region.bounds
@@ -223,8 +211,6 @@ def bounded_cells(points, region) -> list:
 
 
 # ----------------------------------------------------------------------------- regions
-
-
 def hull_region(points, r: float = 2.0) -> shapely.Polygon:
     """Convex hull of the points buffered by ``r``: the hull of the union of coverage disks.
 
@@ -261,8 +247,6 @@ def disk_region(radius: float, centre=(0.0, 0.0)) -> shapely.Polygon:
 
 
 # ----------------------------------------------------------------------------- statistics
-
-
 @dataclass(frozen=True, eq=False)
 class CellStats:
     """Per-UAV Voronoi statistics on the intercept plane (paper Fig. 7).
@@ -375,8 +359,6 @@ def cell_stats(points, r: float = 2.0, region=None) -> CellStats:
 
 
 # ----------------------------------------------------------------------------- hexagonal reference
-
-
 def hex_patch(n: int, r: float = 2.0) -> np.ndarray:
     """The ``n`` points of the hexagonal lattice of spacing ``2 r`` nearest ``T1`` (paper Fig. 8a).
 
