@@ -3,6 +3,7 @@ indices, determinism and resumption of the study, bad ranges, and the premises i
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -10,6 +11,7 @@ import pandas as pd
 import pytest
 
 from analysis import sensitivity as sens
+from analysis.sensitivity.study import part_path
 from planner.model.scenario import Scenario
 
 # ----------------------------------------------------------------- index pipeline (analytic)
@@ -141,8 +143,8 @@ def test_flights_do_not_read_the_parameters_they_share():
                               "sensing_radius": 21.0, "omega": 0.7, "eta": 0.18}}
     for law, change in varied.items():
         assert set(change).isdisjoint(sens.flight_inputs(law, sens.PARAMETERS))
-        a = sens._fly(law, *sens.apply_sample(base)[:2], cfg, 40.0)
-        b = sens._fly(law, *sens.apply_sample({**base, **change})[:2], cfg, 40.0)
+        a = sens.fly(law, *sens.apply_sample(base)[:2], cfg, 40.0)
+        b = sens.fly(law, *sens.apply_sample({**base, **change})[:2], cfg, 40.0)
         for attr in ("final_pos", "hover_step", "violations", "min_pair_distance"):
             np.testing.assert_array_equal(getattr(a, attr), getattr(b, attr))
     assert "k_att" in sens.flight_inputs("hybrid", ["k_att", "sigma"])
@@ -154,9 +156,9 @@ def test_outputs_agree_with_the_run_metrics():
     cfg = sens.StudyConfig(ranges={"v_max": [10.0, 20.0]}, n=5, trials=3)
     sc = Scenario()
     for law in sens.LAWS:
-        res = sens._fly(law, sc, None, cfg, sc.t_arrive)
+        res = sens.fly(law, sc, None, cfg, sc.t_arrive)
         m = run_metrics(res)
-        got = sens._outputs(res, sc.t_arrive, 5.0, horizon_s=sc.t_arrive)
+        got = sens.flight_outputs(res, sc.t_arrive, 5.0, horizon_s=sc.t_arrive)
         assert got["coverage_at_arrival_pct"] == pytest.approx(
             m.coverage_at_arrival_pct.mean(), rel=1e-9)
         full = np.where(np.isfinite(m.time_to_full_barrier_s), m.time_to_full_barrier_s,
@@ -260,3 +262,102 @@ def test_one_uav_is_refused_before_any_work(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--n" in err[0]
     assert not (tmp_path / "o" / "parts").exists()
+
+
+# ------------------------------------------------------------------ scheduler and store
+def test_a_scheduler_address_without_port_is_refused(tmp_path, capsys):
+    """The one scheduler parser of the sweeps: tcp://HOST without a port is a usage error."""
+    assert sens.main(["--scheduler", "tcp://x", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error:") and "--scheduler" in err[0], err
+    assert "tcp://x" in err[0] and not (tmp_path / "o").exists()
+    with pytest.raises(ValueError, match="scheduler"):
+        sens.run_study(_tiny(), scheduler="tcp://x", progress=False)
+
+
+def test_study_key_follows_the_source_not_version_numbers(monkeypatch):
+    from planner import provenance
+    from planner.executor import engine
+
+    cfg = _tiny()
+    key = cfg.digest()
+    monkeypatch.setattr(engine, "EXECUTOR_VERSION", engine.EXECUTOR_VERSION + 100)
+    assert cfg.digest() == key
+    assert dataclasses.replace(cfg, smoke=True).digest() == key  # no number changes
+    assert provenance.source_digest(*sens.STUDY_SOURCES) != provenance.source_digest()
+    monkeypatch.setattr(provenance, "source_digest", lambda *modules: "0123456789abcdef")
+    assert cfg.digest() != key
+
+
+def test_a_part_stored_under_another_source_digest_is_not_reused(tmp_path, monkeypatch,
+                                                                caplog):
+    from planner import provenance
+
+    cfg = _tiny()
+    first = sens.run_study(cfg, tmp_path, progress=False, figure=False)
+    old = sorted((tmp_path / "parts").glob("*.parquet"))
+    monkeypatch.setattr(provenance, "source_digest", lambda *modules: "0123456789abcdef")
+    key = cfg.digest()
+    assert all(key not in p.name for p in old)
+    renamed = part_path(tmp_path / "parts", 0, cfg.block, key)
+    renamed.write_bytes(old[0].read_bytes())  # an old part under the new name
+    again = sens.run_study(cfg, tmp_path, progress=False, figure=False)
+    assert (again.chunks_loaded, again.chunks_computed) == (0, 2)
+    assert str(renamed) in caplog.text and "config digest" in caplog.text
+    pd.testing.assert_frame_equal(again.samples, first.samples, check_exact=True)
+
+
+@pytest.mark.parametrize("damage,reason", [("truncated", "unreadable"),
+                                           ("foreign", "no swarmbarrier header")])
+def test_a_truncated_or_foreign_part_is_recomputed(damage, reason, tmp_path, caplog):
+    cfg = _tiny()
+    first = sens.run_study(cfg, tmp_path, progress=False, figure=False)
+    part = sorted((tmp_path / "parts").glob("*.parquet"))[1]
+    if damage == "truncated":
+        part.write_bytes(part.read_bytes()[:200])
+    else:
+        pd.read_parquet(part).to_parquet(part, index=False)
+    again = sens.run_study(cfg, tmp_path, progress=False, figure=False)
+    assert (again.chunks_loaded, again.chunks_computed) == (1, 1)
+    assert str(part) in caplog.text and reason in caplog.text
+    pd.testing.assert_frame_equal(again.samples, first.samples, check_exact=True)
+
+
+# -------------------------------------------------------------------------- smoke test
+def test_an_interval_wider_than_its_index_reads_not_resolved():
+    indices = pd.DataFrame(
+        [{"law": law, "output": out, "parameter": p, "index": idx, "value": v, "conf": c}
+         for law in sens.LAWS for out in sens.OUTPUTS
+         for p, v, c in (("k_att", 1.706, 117.246), ("v_max", 0.5, 0.1))
+         for idx in ("S1", "ST")])
+    top = sens.top_parameters(indices)
+    assert list(top["resolved"][:2]) == [False, True]
+    text = sens.top_text(indices)
+    assert "k_att ST = n/r (1.706 ± 117.246)" in text
+    assert "v_max ST = 0.500 ± 0.100" in text
+    assert text.splitlines()[-1].startswith("n/r: not resolved")
+    assert "n/r" not in sens.top_text(indices[indices["parameter"] == "v_max"])
+
+
+def test_quick_run_says_it_is_a_smoke_test(tmp_path, capsys):
+    import json
+
+    ranges = tmp_path / "ranges.toml"
+    ranges.write_text("k_att = [2.0, 4.0]\nthreat_speed = [90.0, 110.0]\n")
+    out = tmp_path / "q"
+    assert sens.main(["--quick", "--ranges", str(ranges), "--out", str(out),
+                      "--no-progress"]) == 0
+    printed = capsys.readouterr().out
+    assert printed.startswith(sens.SMOKE_NOTE) and "NOT meaningful" in printed
+    assert "SMOKE TEST" in sens.SMOKE_NOTE and "mean" in sens.SMOKE_NOTE
+    doc = json.loads((out / "indices.json").read_text())
+    assert doc["smoke_test"] is True and doc["note"] == sens.SMOKE_NOTE
+    assert doc["config"]["smoke_test"] is True
+    assert all("resolved" in r for r in doc["top3"])
+    assert (out / "sensitivity.png").stat().st_size > 0
+    # the figure's title says it too; a full study's does not
+    cfg = sens.StudyConfig(ranges={"k_att": [2.0, 4.0]}, **sens.QUICK)
+    study = sens.Study(cfg, None, None, 15.0, 0, 0, 0.0)
+    assert study.title().startswith(sens.SMOKE_NOTE + "\n")
+    full = sens.Study(dataclasses.replace(cfg, smoke=False), None, None, 15.0, 0, 0, 0.0)
+    assert "SMOKE" not in full.title()
