@@ -1,4 +1,4 @@
-"""``python -m analysis.bench`` — executor speed from N = 15 to 10 000 UAVs (issue 11).
+"""``python -m analysis.bench`` — executor speed from N = 15 to 10 000 UAVs.
 
 Each case runs the hybrid law for a fixed number of steps (no early stop), behind the safety
 filter and without it, and keeps the best of ``--repeat`` runs. Up to N = 25 the engagement
@@ -126,6 +126,73 @@ def _time_case(sc, batch, n, steps, repeat, options, filters=(True, False)) -> d
     return best
 
 
+def _engine_path(base, n: int, opts) -> tuple[str, str]:
+    """The kernel (``numba`` or ``numpy``) and pair path (``sparse`` or ``dense``) that
+    :func:`planner.executor.engine.run` takes for ``n`` UAVs with ``opts``."""
+    from planner.executor.engine import uses_compiled, uses_sparse
+
+    sc = scaled_engagement(base, n)
+    kernel = "numba" if uses_compiled(None, sc, n, **opts) else "numpy"
+    return kernel, ("sparse" if uses_sparse(None, sc, n, pairs=opts["pairs"],
+                                            kernel=opts["kernel"]) else "dense")
+
+
+def _todo(base, cases, sparse_cases, max_n) -> list[tuple]:
+    """The cases to time with their engine options: ``cases`` on the default path, and
+    ``sparse_cases`` on the sparse pair path where that is not the default."""
+    from planner.executor.engine import uses_sparse
+
+    todo = [(c, ENGINE_OPTIONS) for c in cases if max_n is None or c[1] <= max_n]
+    todo += [(c, dict(ENGINE_OPTIONS, pairs="sparse")) for c in sparse_cases
+             if (max_n is None or c[1] <= max_n)
+             and not uses_sparse(None, scaled_engagement(base, c[1]), c[1])]
+    return todo
+
+
+def _bench_row(base, batch: int, n: int, options, *, repeat: int,
+               max_pair_work: float) -> dict:
+    """One case's row: its path and steps, and its timings (or why it was skipped)."""
+    from planner.model.rng import trial_rngs
+    from planner.resources import check_run
+
+    sc = scaled_engagement(base, n)
+    full = sc.arrive_steps
+    steps = _case_steps(batch, n, full, max_pair_work)
+    kernel, pairs = _engine_path(base, n, options)
+    row = {"batch": batch, "n": n, "engagement": "paper" if sc is base else "scaled",
+           "kernel": kernel, "pairs": pairs, "default_path": options is ENGINE_OPTIONS,
+           "start_low": list(sc.start_low), "start_high": list(sc.start_high),
+           "full_steps": full, "steps": steps, "extrapolated": steps < full}
+    try:  # memory guard: the run's own estimate against this machine's free memory now
+        check_run(batch, n, steps, force=True, trials_option="batch", n_option="n",
+                  sparse=pairs == "sparse")
+    except ValueError as exc:
+        row["skipped"] = " ".join(str(exc).split())
+        return row
+    best = _time_case(sc, batch, n, steps, repeat, options)
+    per_trial = best[True] / steps * full / batch
+    some = trial_rngs(0, n, min(batch, NEIGHBOUR_TRIALS))
+    nbr = sum(mean_neighbours(sc.sample_starts(n, g), sc.sensing_radius)
+              for g in some) / len(some)
+    per_uav_step = per_trial / (n * full)
+    row.update(wall_s=best[True], steps_per_s=steps / best[True],
+               s_per_trial_full=per_trial, s_per_uav_step=per_uav_step,
+               neighbours=nbr, s_per_uav_step_per_neighbour=(per_uav_step / nbr
+                                                             if nbr else None),
+               filter_cost=best[True] / best[False])
+    return row
+
+
+def _add_gains(rows: list[dict]) -> None:
+    """``gain_vs_batch1`` of every default-path row: its batch-1 time over its own."""
+    single = {r["n"]: r["s_per_trial_full"] for r in rows
+              if r["default_path"] and r["batch"] == 1 and "s_per_trial_full" in r}
+    for r in rows:
+        ref = single.get(r["n"])
+        r["gain_vs_batch1"] = (ref / r["s_per_trial_full"] if ref and r["batch"] > 1
+                               and r["default_path"] and "s_per_trial_full" in r else None)
+
+
 def bench(cases=CASES, *, repeat: int = 3, max_pair_work: float = MAX_PAIR_WORK,
           scenario=None, progress: bool = False, max_n: int | None = None,
           loop: bool = True, sparse_cases=SPARSE_CASES) -> dict:
@@ -135,66 +202,21 @@ def bench(cases=CASES, *, repeat: int = 3, max_pair_work: float = MAX_PAIR_WORK,
     timing and ratio)."""
     from tqdm.auto import tqdm
 
-    from planner.model.rng import trial_rngs
     from planner.model.scenario import Scenario
-    from planner.resources import check_run
 
     base = scenario or Scenario()
-    from planner.executor.engine import uses_compiled, uses_sparse
-
-    todo = [(c, ENGINE_OPTIONS) for c in cases if max_n is None or c[1] <= max_n]
-    todo += [(c, dict(ENGINE_OPTIONS, pairs="sparse")) for c in sparse_cases
-             if (max_n is None or c[1] <= max_n)
-             and not uses_sparse(None, scaled_engagement(base, c[1]), c[1])]
-
-    def path(n, opts):
-        sc = scaled_engagement(base, n)
-        kernel = "numba" if uses_compiled(None, sc, n, **opts) else "numpy"
-        return kernel, ("sparse" if uses_sparse(None, sc, n, pairs=opts["pairs"],
-                                                kernel=opts["kernel"]) else "dense")
-
-    if any(path(c[1], o)[0] == "numba" for c, o in todo) or loop:
+    todo = _todo(base, cases, sparse_cases, max_n)
+    if any(_engine_path(base, c[1], o)[0] == "numba" for c, o in todo) or loop:
         _warm_up(base)
     rows = []
     bar = tqdm(total=len(todo) + bool(loop), desc="bench", unit="case", disable=not progress)
     for (batch, n), options in todo:
         bar.set_postfix_str(f"batch {batch}, n {n}")
-        sc = scaled_engagement(base, n)
-        full = sc.arrive_steps
-        steps = _case_steps(batch, n, full, max_pair_work)
-        kernel, pairs = path(n, options)
-        row = {"batch": batch, "n": n, "engagement": "paper" if sc is base else "scaled",
-               "kernel": kernel, "pairs": pairs, "default_path": options is ENGINE_OPTIONS,
-               "start_low": list(sc.start_low), "start_high": list(sc.start_high),
-               "full_steps": full, "steps": steps, "extrapolated": steps < full}
-        try:  # memory guard: the run's own estimate against this machine's free memory now
-            check_run(batch, n, steps, force=True, trials_option="batch", n_option="n",
-                      sparse=pairs == "sparse")
-        except ValueError as exc:
-            row["skipped"] = " ".join(str(exc).split())
-            rows.append(row)
-            bar.update()
-            continue
-        best = _time_case(sc, batch, n, steps, repeat, options)
-        per_trial = best[True] / steps * full / batch
-        some = trial_rngs(0, n, min(batch, NEIGHBOUR_TRIALS))
-        nbr = sum(mean_neighbours(sc.sample_starts(n, g), sc.sensing_radius)
-                  for g in some) / len(some)
-        per_uav_step = per_trial / (n * full)
-        row.update(wall_s=best[True], steps_per_s=steps / best[True],
-                   s_per_trial_full=per_trial, s_per_uav_step=per_uav_step,
-                   neighbours=nbr, s_per_uav_step_per_neighbour=(per_uav_step / nbr
-                                                                 if nbr else None),
-                   filter_cost=best[True] / best[False])
-        rows.append(row)
+        rows.append(_bench_row(base, batch, n, options, repeat=repeat,
+                               max_pair_work=max_pair_work))
         bar.update()
+    _add_gains(rows)
     default = [r for r in rows if r["default_path"]]
-    single = {r["n"]: r["s_per_trial_full"] for r in default
-              if r["batch"] == 1 and "s_per_trial_full" in r}
-    for r in rows:
-        ref = single.get(r["n"])
-        r["gain_vs_batch1"] = (ref / r["s_per_trial_full"] if ref and r["batch"] > 1
-                               and r["default_path"] and "s_per_trial_full" in r else None)
     report = {"engine_options": ENGINE_OPTIONS, "rows": rows,
               "growth_exponent": growth_exponent(default),
               "per_neighbour_spread": per_neighbour_spread(rows), "loop": None}

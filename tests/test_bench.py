@@ -1,4 +1,4 @@
-"""``python -m analysis.bench`` and its plain-Python reference loop (issue 11 item 5).
+"""``python -m analysis.bench`` and its plain-Python reference loop.
 
 The ratio the bench reports is honest only if the loop does the engine's work: the loop's
 flight equals the engine's to 1e-9 m, filter on and off, through the trigger, the ready

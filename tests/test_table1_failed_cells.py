@@ -1,5 +1,5 @@
 """``table1`` reports a cell whose layout cannot be solved as a failed row, with its reason,
-instead of ending in a traceback; it exits 1 only when no cell succeeded (issue 10, item 4)."""
+instead of ending in a traceback; it exits 1 only when no cell succeeded."""
 
 from __future__ import annotations
 
@@ -24,7 +24,7 @@ def compact_fails(monkeypatch):
         return real(scenario, method, n, **kw)
 
     monkeypatch.setattr(build, "build_layout", failing)
-    monkeypatch.setattr(runner, "_LAYOUT_MEMO", {})  # no layout solved earlier in the session
+    monkeypatch.setattr("analysis.experiment.layout_cache._LAYOUT_MEMO", {})  # none solved yet
 
 
 def _run(capsys, out, algorithms):
