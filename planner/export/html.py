@@ -83,35 +83,75 @@ def run_figure(result, *, trial: int = 0, title: str | None = None, max_frames: 
     last_step = max(steps, sc.arrive_steps) if result.steps < result.horizon_steps else steps
     ks = np.unique(np.linspace(0, last_step, min(max_frames, last_step + 1)).round()
                    .astype(int))
-    t1 = sc.t1
     slots = result.slot[trial]
-    p_start = np.asarray(sc.p_start, dtype=float)
+    ok = np.all(np.isfinite(slots), axis=1)
 
-    def threat_at(t):
-        return p_start + min(t, sc.t_arrive) * sc.threat_speed * sc.normal
+    def moving(k):  # the animated traces at step k: the UAVs and the threat
+        return [_uav_trace(result, trial, k, speed), _threat_trace(sc, k)]
 
-    def uav_trace(k):
-        kk = min(k, steps)
-        status = _status_at(result, trial, k)
-        text = []
-        for i in range(n):
-            slot = slots[i]
-            where = (f"({slot[0]:.1f}, {slot[1]:.1f}, {slot[2]:.1f}) m"
-                     if np.all(np.isfinite(slot)) and status[i] != "assembling" else "none yet")
-            text.append(f"UAV {i}<br>status: {status[i]}<br>slot: {where}<br>"
-                        f"speed: {speed[kk, i] if k <= steps else 0.0:.2f} m/s<br>"
-                        f"t = {k * sc.dt:.1f} s")
-        p = tr[kk]
-        return go.Scatter3d(x=p[:, 0], y=p[:, 1], z=p[:, 2], mode="markers", name="UAVs",
-                            marker=dict(size=4, color=[STATUS_COLOURS[s] for s in status]),
-                            hovertext=text, hoverinfo="text")
+    traces, track = _static_traces(sc, tr, slots[ok])
+    animated = [len(traces), len(traces) + 1]
+    traces += moving(int(ks[-1]))  # opens on the end
+    frames = [go.Frame(name=f"{k * sc.dt:.1f}", traces=animated, data=moving(int(k)))
+              for k in ks]
+    label = title or f"{result.law}, N = {n}, trial {trial}"
+    fig = go.Figure(data=traces, frames=frames)
+    fig.update_layout(
+        title=dict(text=f"{label} — local frame x east, y north, z up [m]", x=0.02),
+        scene=_scene(sc, tr, track, slots[ok]),
+        legend=dict(x=0.99, xanchor="right", y=0.95, bgcolor="rgba(255,255,255,0.7)"),
+        margin=dict(l=0, r=0, t=40, b=0), **_controls(frames))
+    return fig
 
-    def threat_trace(k):
-        q = threat_at(k * sc.dt)
-        return go.Scatter3d(x=[q[0]], y=[q[1]], z=[q[2]], mode="markers", name="threat",
-                            marker=dict(size=5, color="red", symbol="x"),
-                            hovertext=[f"threat, t = {k * sc.dt:.1f} s"], hoverinfo="text")
 
+def _threat_at(sc, t: float) -> np.ndarray:
+    """[m] the threat's position at ``t`` [s] (at ``T1`` from its arrival on)."""
+    return np.asarray(sc.p_start, dtype=float) + min(t, sc.t_arrive) * sc.threat_speed * \
+        sc.normal
+
+
+def _uav_trace(result, trial: int, k: int, speed: np.ndarray):
+    """The UAVs of ``trial`` at step ``k`` (held at the last step after it), coloured by
+    status, with their hover text."""
+    import plotly.graph_objects as go
+
+    sc = result.scenario
+    tr = result.trajectory[:, trial]
+    steps = len(tr) - 1
+    slots = result.slot[trial]
+    kk = min(k, steps)
+    status = _status_at(result, trial, k)
+    text = []
+    for i in range(result.n):
+        slot = slots[i]
+        where = (f"({slot[0]:.1f}, {slot[1]:.1f}, {slot[2]:.1f}) m"
+                 if np.all(np.isfinite(slot)) and status[i] != "assembling" else "none yet")
+        text.append(f"UAV {i}<br>status: {status[i]}<br>slot: {where}<br>"
+                    f"speed: {speed[kk, i] if k <= steps else 0.0:.2f} m/s<br>"
+                    f"t = {k * sc.dt:.1f} s")
+    p = tr[kk]
+    return go.Scatter3d(x=p[:, 0], y=p[:, 1], z=p[:, 2], mode="markers", name="UAVs",
+                        marker=dict(size=4, color=[STATUS_COLOURS[s] for s in status]),
+                        hovertext=text, hoverinfo="text")
+
+
+def _threat_trace(sc, k: int):
+    """The threat at step ``k``."""
+    import plotly.graph_objects as go
+
+    q = _threat_at(sc, k * sc.dt)
+    return go.Scatter3d(x=[q[0]], y=[q[1]], z=[q[2]], mode="markers", name="threat",
+                        marker=dict(size=5, color="red", symbol="x"),
+                        hovertext=[f"threat, t = {k * sc.dt:.1f} s"], hoverinfo="text")
+
+
+def _static_traces(sc, tr: np.ndarray, slots: np.ndarray):
+    """The traces that do not move: paths, starts, coverage disks around the (assigned)
+    ``slots``, the threat track and ``T1``; and the track's two ends ``(2, 3)``."""
+    import plotly.graph_objects as go
+
+    n, steps = tr.shape[1], len(tr) - 1
+    t1, p_start = sc.t1, np.asarray(sc.p_start, dtype=float)
     sub = tr[:: max(1, steps // 200)]
     sub = np.concatenate([sub, tr[-1:]])
     paths = np.full(((len(sub) + 1) * n, 3), np.nan)
@@ -123,9 +163,8 @@ def run_figure(result, *, trial: int = 0, title: str | None = None, max_frames: 
               go.Scatter3d(x=tr[0, :, 0], y=tr[0, :, 1], z=tr[0, :, 2], mode="markers",
                            name="starts", marker=dict(size=2, color="grey"),
                            hoverinfo="skip")]
-    ok = np.all(np.isfinite(slots), axis=1)
-    if ok.any():
-        verts, tri = _disks(slots[ok], sc.u_x, sc.u_y, sc.safety_radius)
+    if len(slots):
+        verts, tri = _disks(slots, sc.u_x, sc.u_y, sc.safety_radius)
         traces.append(go.Mesh3d(x=verts[:, 0], y=verts[:, 1], z=verts[:, 2], i=tri[:, 0],
                                 j=tri[:, 1], k=tri[:, 2], color="mediumseagreen",
                                 opacity=0.45, name=f"coverage disks (R_s = "
@@ -144,50 +183,49 @@ def run_figure(result, *, trial: int = 0, title: str | None = None, max_frames: 
                                hovertext=[f"T1 ({t1[0]:.1f}, {t1[1]:.1f}, {t1[2]:.1f}) m, "
                                           f"threat arrives at {sc.t_arrive:.2f} s"],
                                hoverinfo="text"))
-    animated = [len(traces), len(traces) + 1]
-    traces += [uav_trace(int(ks[-1])), threat_trace(int(ks[-1]))]  # opens on the end
-    frames = [go.Frame(name=f"{k * sc.dt:.1f}", traces=animated,
-                       data=[uav_trace(int(k)), threat_trace(int(k))]) for k in ks]
+    return traces, track
 
-    pts = np.concatenate([tr.reshape(-1, 3), track, slots[ok]])
+
+def _scene(sc, tr: np.ndarray, track: np.ndarray, slots: np.ndarray) -> dict:
+    """Axes at equal scale around everything drawn, the camera on the barrier with the
+    starts in view (in the scene's normalised coordinates)."""
+    t1 = sc.t1
+    pts = np.concatenate([tr.reshape(-1, 3), track, slots])
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     span = float((hi - lo).max())
     lo, hi = lo - 0.02 * span, hi + 0.02 * span
     ratio = (hi - lo) / (hi - lo).max()
-    # camera on the barrier, the starts in view: in the scene's normalised coordinates
     focus = np.concatenate([tr.reshape(-1, 3), [t1]])
     mid_focus = 0.4 * (0.5 * (focus.min(axis=0) + focus.max(axis=0))) + 0.6 * t1
     centre = ((mid_focus - lo) / (hi - lo) - 0.5) * ratio
     reach = float(((focus.max(axis=0) - focus.min(axis=0)) / (hi - lo) * ratio).max())
     eye = centre + 0.55 * reach * np.array([-0.9, -1.3, 0.8])
-    label = title or f"{result.law}, N = {n}, trial {trial}"
+    return dict(xaxis=dict(title="x east [m]", range=[lo[0], hi[0]]),
+                yaxis=dict(title="y north [m]", range=[lo[1], hi[1]]),
+                zaxis=dict(title="z up [m]", range=[lo[2], hi[2]]),
+                aspectmode="manual", aspectratio=dict(x=ratio[0], y=ratio[1], z=ratio[2]),
+                camera=dict(center=dict(x=centre[0], y=centre[1], z=centre[2]),
+                            eye=dict(x=eye[0], y=eye[1], z=eye[2])))
+
+
+def _controls(frames) -> dict:
+    """The play and pause buttons and the time slider over ``frames`` (opening on the
+    last)."""
     slider_steps = [dict(method="animate", label=f.name,
                          args=[[f.name], dict(mode="immediate", frame=dict(duration=0,
                                                                            redraw=True),
                                               transition=dict(duration=0))])
                     for f in frames]
-    fig = go.Figure(data=traces, frames=frames)
-    fig.update_layout(
-        title=dict(text=f"{label} — local frame x east, y north, z up [m]", x=0.02),
-        scene=dict(xaxis=dict(title="x east [m]", range=[lo[0], hi[0]]),
-                   yaxis=dict(title="y north [m]", range=[lo[1], hi[1]]),
-                   zaxis=dict(title="z up [m]", range=[lo[2], hi[2]]),
-                   aspectmode="manual", aspectratio=dict(x=ratio[0], y=ratio[1], z=ratio[2]),
-                   camera=dict(center=dict(x=centre[0], y=centre[1], z=centre[2]),
-                               eye=dict(x=eye[0], y=eye[1], z=eye[2]))),
-        legend=dict(x=0.99, xanchor="right", y=0.95, bgcolor="rgba(255,255,255,0.7)"),
-        margin=dict(l=0, r=0, t=40, b=0),
-        updatemenus=[dict(type="buttons", direction="left", x=0.02, y=0.06, xanchor="left",
-                          buttons=[dict(label="▶ play", method="animate",
-                                        args=[None, dict(frame=dict(duration=80, redraw=True),
-                                                         transition=dict(duration=0))]),
-                                   dict(label="❚❚ pause", method="animate",
-                                        args=[[None], dict(mode="immediate",
-                                                           frame=dict(duration=0,
-                                                                      redraw=False))])])],
-        sliders=[dict(active=len(frames) - 1, x=0.2, len=0.78, y=0.06, steps=slider_steps,
-                      currentvalue=dict(prefix="t = ", suffix=" s"))])
-    return fig
+    play = dict(label="▶ play", method="animate",
+                args=[None, dict(frame=dict(duration=80, redraw=True),
+                                 transition=dict(duration=0))])
+    pause = dict(label="❚❚ pause", method="animate",
+                 args=[[None], dict(mode="immediate", frame=dict(duration=0, redraw=False))])
+    return dict(updatemenus=[dict(type="buttons", direction="left", x=0.02, y=0.06,
+                                  xanchor="left", buttons=[play, pause])],
+                sliders=[dict(active=len(frames) - 1, x=0.2, len=0.78, y=0.06,
+                              steps=slider_steps, currentvalue=dict(prefix="t = ",
+                                                                    suffix=" s"))])
 
 
 def write_html(result, path, *, trial: int = 0, title: str | None = None,
