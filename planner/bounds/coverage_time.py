@@ -202,119 +202,171 @@ def coverage_time_bound(scenario: Scenario, starts, slots, *, method: str = "aut
     CoverageTimeBound — the step curve; its last count is the maximum matching of the
     complete graph, ``min(n, m)``
     """
-    from planner.assign import LevelGraph, WorkBudgetExceeded
     from planner.assign.common import use_sparse
 
     if not isinstance(scenario, Scenario):
         raise ValueError(f"scenario must be a Scenario, got {type(scenario).__name__}")
     p, s = _points("starts", starts), _points("slots", slots)
     max_work = _check_max_work(max_work)
-    cache: dict[int, int] = {}
-    known: dict[int, int] = {}  # step level -> exact c there, for the fallback
     sparse = use_sparse(method, len(p), len(s)) and len(p) <= len(s)
-    if sparse:
+    search = (_SparseLevels if sparse else _DenseLevels)(scenario, p, s, max_work)
+    try:
+        search.start()
+        jumps = _jumps(search.size, len(search.levels))
+    except _BudgetSpent:
+        return _upper_bound(scenario, *search.row_col_min(), search.known, search.work(),
+                            search.values)
+    steps = np.array([search.levels[j] for j, _ in jumps], dtype=np.int64)
+    counts = np.array([c for _, c in jumps], dtype=np.int64)
+    return _curve(scenario, steps, counts, method=search.method, work=int(search.work()))
+
+
+def _jumps(size, count: int) -> list[tuple[int, int]]:
+    """``(index into the levels, c from there on)`` at every level where ``c`` rises, in
+    order: bisection over the ``count`` level indices (``size(j)``: ``c`` at level ``j``,
+    ``size(-1) = 0``), breadth-first, splitting only intervals whose end sizes differ."""
+    jumps: list[tuple[int, int]] = []
+    queue = deque([(-1, count - 1)])
+    while queue:
+        lo, hi = queue.popleft()
+        if size(lo) == size(hi):
+            continue
+        if hi == lo + 1:
+            jumps.append((hi, size(hi)))
+            continue
+        mid = (lo + hi) // 2
+        queue += [(lo, mid), (mid, hi)]
+    jumps.sort()
+    return jumps
+
+
+def _curve(scenario: Scenario, steps: np.ndarray, counts: np.ndarray, **labels):
+    disk = math.pi * scenario.safety_radius**2
+    return CoverageTimeBound(steps=steps, times_s=steps * scenario.dt, counts=counts,
+                             area_m2=counts * disk, dt=float(scenario.dt), disk_area_m2=disk,
+                             **labels)
+
+
+class _DenseLevels:
+    """``c`` at the levels of the dense path: the distinct values of the ``(n, m)`` matrix
+    ``K``, each matching costing ``n m`` work units (:func:`coverage_time_bound`)."""
+
+    method = "dense"
+
+    def __init__(self, scenario: Scenario, p: np.ndarray, s: np.ndarray, max_work):
+        self.K = rest_steps_matrix(scenario, p, s)
+        self.levels = np.unique(self.K)
+        self.values = self.levels  # where c can change, for the fallback curve
+        self.max_work = max_work
+        self.known, self.cache = {}, {}  # exact c by step level (for the fallback), by index
+        self.spent = 0
+
+    def start(self) -> None:
+        pass
+
+    def work(self) -> int:
+        return self.spent
+
+    def row_col_min(self):
+        return self.K.min(axis=1), self.K.min(axis=0)
+
+    def size(self, j: int) -> int:
+        """Matching size with the edges ``K <= levels[j]``; ``j = -1``: none."""
+        if j < 0:
+            return 0
+        if j not in self.cache:
+            if self.max_work is not None and self.spent + self.K.size > self.max_work:
+                raise _BudgetSpent
+            self.spent += self.K.size
+            self.cache[j] = matching_size(self.K <= self.levels[j])
+            self.known[int(self.levels[j])] = self.cache[j]
+        return self.cache[j]
+
+
+class _SparseLevels:
+    """``c`` at the levels of the sparse path: every integer step from the cheapest pair to
+    the bottleneck, each the certified matching of :class:`planner.assign.LevelGraph`
+    (:func:`coverage_time_bound`)."""
+
+    method = "sparse"
+    values = None  # c can change at any integer step
+
+    def __init__(self, scenario: Scenario, p: np.ndarray, s: np.ndarray, max_work):
         def cost(d):
             return rest_to_rest_steps(d, dt=scenario.dt, v_max=scenario.v_max,
                                       a_max=scenario.a_max,
                                       arrive_tol=scenario.arrive_tolerance)
 
-        class _Recording(LevelGraph):
-            def matching_size(self, level: int) -> int:
-                size = super().matching_size(level)
-                known[int(level)] = size
-                return size
+        self.p, self.s, self.cost = p, s, cost
+        self.known, self.cache = {}, {}  # exact c by step level (for the fallback), by index
+        self.graph = _recording_graph(p, s, cost, None if max_work is None
+                                      else max_work // SPARSE_PAIR_WORK, self.known)
 
-            stopped_in_add = False
+    def start(self) -> None:
+        """Find the bottleneck level (the last jump), keeping the levels it matched."""
+        from planner.assign import WorkBudgetExceeded
 
-            def _add(self, rows, cols) -> None:  # the union re-sorts and re-costs every pair
-                step = len(self.rows) + len(rows)
-                if self.max_work is not None and self.work + step > self.max_work:
-                    self.stopped_in_add = True
-                    raise WorkBudgetExceeded(f"more than {self.max_work} pairs listed")
-                self.work += step
-                super()._add(rows, cols)
-
-            def matching(self, level: int) -> np.ndarray:
-                try:
-                    return super().matching(level)
-                except WorkBudgetExceeded:
-                    if not self.stopped_in_add:  # LevelGraph counted the run it refused
-                        self.work -= len(self.rows)
-                    raise
-
-        graph = _Recording(p, s, cost, max_work=None if max_work is None
-                           else max_work // SPARSE_PAIR_WORK)
-
-        def work() -> int:
-            return graph.work * SPARSE_PAIR_WORK
-
-        def row_col_min():
-            from scipy.spatial import cKDTree
-
-            col = np.asarray(cost(cKDTree(p).query(s, k=1)[0].reshape(len(s))), np.int64)
-            return graph.nearest, col
-
-        first = int(graph.nearest.min())
+        first = int(self.graph.nearest.min())
         try:
-            _, top = graph.bottleneck()
+            _, top = self.graph.bottleneck()
         except WorkBudgetExceeded:
-            return _upper_bound(scenario, *row_col_min(), known, work(), None)
-        levels = np.arange(first, top + 1)
-        cache.update({lv - first: c for lv, c in known.items() if first <= lv <= top})
+            raise _BudgetSpent from None
+        self.levels = np.arange(first, top + 1)
+        self.cache.update({lv - first: c for lv, c in self.known.items() if first <= lv <= top})
 
-        def size(j: int) -> int:
-            if j < 0:
-                return 0
-            if j not in cache:
-                try:
-                    cache[j] = graph.matching_size(int(levels[j]))
-                except WorkBudgetExceeded:
-                    raise _BudgetSpent from None
-            return cache[j]
-    else:
-        K = rest_steps_matrix(scenario, p, s)
-        levels = np.unique(K)
-        spent = [0]
+    def work(self) -> int:
+        return self.graph.work * SPARSE_PAIR_WORK
 
-        def work() -> int:
-            return spent[0]
+    def row_col_min(self):
+        from scipy.spatial import cKDTree
 
-        def row_col_min():
-            return K.min(axis=1), K.min(axis=0)
+        col = np.asarray(self.cost(cKDTree(self.p).query(self.s, k=1)[0].reshape(len(self.s))),
+                         np.int64)
+        return self.graph.nearest, col
 
-        def size(j: int) -> int:  # matching size with the edges K <= levels[j]; j = -1: none
-            if j < 0:
-                return 0
-            if j not in cache:
-                if max_work is not None and spent[0] + K.size > max_work:
-                    raise _BudgetSpent
-                spent[0] += K.size
-                cache[j] = matching_size(K <= levels[j])
-                known[int(levels[j])] = cache[j]
-            return cache[j]
+    def size(self, j: int) -> int:
+        from planner.assign import WorkBudgetExceeded
 
-    jumps: list[tuple[int, int]] = []  # (index into levels, size from there on)
-    queue = deque([(-1, len(levels) - 1)])
-    try:
-        while queue:  # bisection, breadth-first, splitting only intervals whose end sizes differ
-            lo, hi = queue.popleft()
-            if size(lo) == size(hi):
-                continue
-            if hi == lo + 1:
-                jumps.append((hi, size(hi)))
-                continue
-            mid = (lo + hi) // 2
-            queue += [(lo, mid), (mid, hi)]
-    except _BudgetSpent:
-        return _upper_bound(scenario, *row_col_min(), known, work(),
-                            None if sparse else levels)
-    jumps.sort()
-    steps = np.array([levels[j] for j, _ in jumps], dtype=np.int64)
-    counts = np.array([c for _, c in jumps], dtype=np.int64)
-    disk = math.pi * scenario.safety_radius**2
-    return CoverageTimeBound(steps=steps, times_s=steps * scenario.dt, counts=counts,
-                             area_m2=counts * disk, dt=float(scenario.dt), disk_area_m2=disk,
-                             method="sparse" if sparse else "dense", work=int(work()))
+        if j < 0:
+            return 0
+        if j not in self.cache:
+            try:
+                self.cache[j] = self.graph.matching_size(int(self.levels[j]))
+            except WorkBudgetExceeded:
+                raise _BudgetSpent from None
+        return self.cache[j]
+
+
+def _recording_graph(p: np.ndarray, s: np.ndarray, cost, max_work: int | None, known: dict):
+    """A :class:`planner.assign.LevelGraph` that records each exact matching size in
+    ``known`` and also counts the pairs it re-lists when it grows against ``max_work``."""
+    from planner.assign import LevelGraph, WorkBudgetExceeded
+
+    class _Recording(LevelGraph):
+        def matching_size(self, level: int) -> int:
+            size = super().matching_size(level)
+            known[int(level)] = size
+            return size
+
+        stopped_in_add = False
+
+        def _add(self, rows, cols) -> None:  # the union re-sorts and re-costs every pair
+            step = len(self.rows) + len(rows)
+            if self.max_work is not None and self.work + step > self.max_work:
+                self.stopped_in_add = True
+                raise WorkBudgetExceeded(f"more than {self.max_work} pairs listed")
+            self.work += step
+            super()._add(rows, cols)
+
+        def matching(self, level: int) -> np.ndarray:
+            try:
+                return super().matching(level)
+            except WorkBudgetExceeded:
+                if not self.stopped_in_add:  # LevelGraph counted the run it refused
+                    self.work -= len(self.rows)
+                raise
+
+    return _Recording(p, s, cost, max_work=max_work)
 
 
 def _upper_bound(scenario: Scenario, row_min: np.ndarray, col_min: np.ndarray, known: dict,
@@ -343,7 +395,4 @@ def _upper_bound(scenario: Scenario, row_min: np.ndarray, col_min: np.ndarray, k
         raise RuntimeError("coverage upper bound is not monotone")
     keep = u > prev
     steps, counts = P[keep].astype(np.int64), u[keep].astype(np.int64)
-    disk = math.pi * scenario.safety_radius**2
-    return CoverageTimeBound(steps=steps, times_s=steps * scenario.dt, counts=counts,
-                             area_m2=counts * disk, dt=float(scenario.dt), disk_area_m2=disk,
-                             exact=False, method="upper bound", work=int(work))
+    return _curve(scenario, steps, counts, exact=False, method="upper bound", work=int(work))
