@@ -32,7 +32,6 @@ COVERAGE_TIME_ALGORITHMS = ("hybrid", "hybrid-unfiltered", "planned-hex", "plann
                             "pure-apf")
 
 
-
 #: The layouts :func:`execution_table` flies by default (beside the online hybrid).
 EXECUTION_PLANS = ("hex", "compact", "capture")
 
@@ -108,7 +107,6 @@ def _execute_one(job):
 
     sc, layout, n, trials, seed = job
     return execute_plan(sc, layout, n, trials=trials, seed=seed)
-
 
 
 def coverage_time_table(n: int, *, trials: int = 20, seed: int = 0,
