@@ -231,7 +231,7 @@ def test_ctrl_c_is_one_line_and_status_130(capsys):
 HELP_CLIS = ("planner.solve", "planner.simulate", "analysis.table1", "analysis.compare",
              "analysis.bench", "analysis.safety_study", "analysis.faults_study",
              "analysis.sensitivity", "analysis.records_check", "analysis.nlp_scale",
-             "analysis.figures.coverage_time")
+             "analysis.figures.coverage_time", "analysis.report.cli")
 
 
 def _help_entries(text: str) -> list[str]:
