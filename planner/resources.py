@@ -1,4 +1,4 @@
-"""Resource guards: what a run will cost, checked before it starts (issue 10, item 2).
+"""Resource guards: what a run will cost, checked before it starts.
 
 The batched executor (:func:`planner.executor.engine.run`) keeps, per trial, a few arrays over
 the UAV pairs (the start-conflict count, the Gram-matrix pair sums, the safety filter's pair

@@ -1,5 +1,5 @@
-"""Bad input, as a careless or hostile user gives it, across every CLI and the Python API
-(issue 10): each is refused before any work with one ``error:`` line naming the parameter
+"""Bad input, as a careless or hostile user gives it, across every CLI and the Python API:
+each is refused before any work with one ``error:`` line naming the parameter
 (exit status 2) on the CLI, or a ``ValueError`` naming it in the API. Plus property tests of
 the API's consistency checks (slot sets).
 

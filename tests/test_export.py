@@ -1,4 +1,4 @@
-"""Mission export (issue 13, points 1-2): georeferencing, QGroundControl .plan and MAVLink
+"""Mission export: georeferencing, QGroundControl .plan and MAVLink
 .waypoints files, timed reference CSVs, the validation report, and the solve CLI."""
 
 from __future__ import annotations

@@ -111,7 +111,7 @@ def _check_reformed(res, sc, m):
 
 @pytest.mark.parametrize("when", [22.0, 50.0])
 def test_four_of_twenty_lost_reform_a_sixteen_disk_barrier(when):
-    """Issue 12's case: 4 of 20 lost at t = 22 s (all hover by then) and just before the
+    """The reference case: 4 of 20 lost at t = 22 s (all hover by then) and just before the
     threat arrives (t_arrive = 50.4 s), 50 trials."""
     from planner.faults import fly_with_loss
     from planner.model.rng import trial_rngs

@@ -1,4 +1,4 @@
-"""Properties of the figures a reader inspects (issue 13: figures a reviewer accepts)."""
+"""Properties of the figures a reader inspects."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The interactive view (issue 13, point 3): a self-contained plotly page that headless
+"""The interactive view: a self-contained plotly page that headless
 Chromium renders. CI installs Chromium (.ci/run); the test skips only where no Chromium
 binary exists at all."""
 

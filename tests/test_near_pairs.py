@@ -1,4 +1,4 @@
-"""Near-pair layout NLPs (issue 11, build point 4; docs/model.md §8.5): pair sets against
+"""Near-pair layout NLPs (docs/model.md §8.5): pair sets against
 brute force, the sparse relaxation against the dense one, every trust-region round feasible
 over all pairs, the result a KKT point of the all-pairs NLP (checked by an independent
 non-negative least-squares fit of the multipliers), the records, and the size cap."""

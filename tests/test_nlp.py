@@ -400,7 +400,7 @@ def test_budget_is_frozen_and_resolves_per_size():
     small, large = b.resolve("compact", 10), b.resolve("compact", 40)
     assert large.hops > small.hops and small.patience is not None
     assert SearchBudget(hops=5, patience=2).resolve("capture", 40).hops == 5
-    # above 45 disks: more chains, more patience, and chains from the best (issue 8)
+    # above 45 disks: more chains, more patience, and chains from the best
     assert (b.resolve("compact", 45).refine, b.resolve("compact", 46).refine) == (0, 2)
     assert b.resolve("compact", 46).starts > b.resolve("compact", 45).starts
     assert SearchBudget(refine=0).resolve("compact", 49).refine == 0

@@ -19,7 +19,7 @@ from planner.plan import assign_slots, fly_plan
 
 SC = Scenario()
 
-#: Done-when of issue 9 part 3: planned flight within this factor of the rest-to-rest bound
+#: Planned flight within this factor of the rest-to-rest bound
 RATIO_TARGET = 1.25
 
 
@@ -110,7 +110,7 @@ def test_planned_algorithms_fly_the_tracking_law_deterministically():
 
 @pytest.mark.parametrize("method", ["hex", "compact"])
 def test_planned_flight_near_the_rest_to_rest_bound(method):
-    """Issue 9 part 3: time to full barrier <= 1.25 x the rest-to-rest makespan bound, no
+    """Time to full barrier <= 1.25 x the rest-to-rest makespan bound, no
     collisions (N = 10, 5 trials)."""
     n, trials = 10, 5
     slots = build_layout(SC, method, n, seed=0).slots_world

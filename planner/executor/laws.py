@@ -243,7 +243,7 @@ class HybridLaw:
     braking: bool = True  # cap approach speeds with the braking guard (not in the paper)
     brake_fraction: float = 0.4  # [-] a_brake = brake_fraction * scenario.a_max
     brake_stop_distance: float = 1.5  # [m] distance at which a braking pair comes to rest
-    safety_filter: bool = True  # fly behind the certified safety filter (docs/model.md §6)
+    safety_filter: bool = True  # fly behind the certified safety filter (docs/model.md §3.3)
     name: str = "hybrid"
     n_uniforms: int = 3
 

@@ -26,7 +26,7 @@ corridor of a candidate ``c`` is ``[x, x + c/|c| (|c| dt + L(|c|))]``: this step
 followed by braking. Braking in line (``f``) keeps a UAV inside its corridor, and its next
 corridor is the tail of the current one.
 
-Certificate (docs/model.md §6). If every two corridors are at least ``d_safe`` apart and every
+Certificate (docs/model.md §3.3). If every two corridors are at least ``d_safe`` apart and every
 corridor lies above ``ground_clearance`` at the start of a step, then so they are at the start
 of the next, and no two UAVs come within ``d_safe`` of each other, nor any UAV below the
 clearance, at any instant of the step: UAV ``i`` keeps ``c_i`` only if its candidate corridor

@@ -275,7 +275,7 @@ class Scenario:
     @classmethod
     def scaled(cls, n: int, base: "Scenario | None" = None, *, reference_n: int = 25,
                **changes) -> "Scenario":
-        """The scaled engagement for ``n`` UAVs (issue 11): ``base``'s start box grown so that
+        """The scaled engagement for ``n`` UAVs: ``base``'s start box grown so that
         ``n`` UAVs fill it at the density of ``reference_n`` in ``base``'s box (the paper: 25
         UAVs in 100 x 100 x 50 m), every edge times ``(n / reference_n)^(1/3)``; the box
         keeps ``base``'s x, y centre and lowest z (the paper's: x, y symmetric about 0, z
