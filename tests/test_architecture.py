@@ -56,3 +56,99 @@ def test_no_source_cites_the_private_spec():
     # the docs a clone reads point at nothing outside the repository
     for doc in ("README.md", "docs/model.md"):
         assert "../" not in (ROOT / doc).read_text(encoding="utf-8"), doc
+
+
+# ------------------------------------------------------------------ modules by job
+PACKAGES = ("planner", "baselines", "analysis")
+MAX_FILE_LINES, MAX_FUNCTION_LINES = 400, 80
+
+
+def _modules() -> dict[str, Path]:
+    found = {}
+    for pkg in PACKAGES:
+        for p in _sources(pkg):
+            parts = list(p.relative_to(ROOT).with_suffix("").parts)
+            if parts[-1] == "__init__":
+                parts = parts[:-1]
+            found[".".join(parts)] = p
+    return found
+
+
+MODULES = _modules()
+
+
+def _resolve(name: str) -> str | None:
+    while name and name not in MODULES:
+        name = name.rpartition(".")[0]
+    return name or None
+
+
+def _edges(module: str, path: Path) -> tuple[set[str], list[str]]:
+    """Project modules ``module`` imports (anywhere in it, lazy imports included), and the
+    private names it imports from another module."""
+    package = module if path.name == "__init__.py" else module.rpartition(".")[0]
+    deps, private = set(), []
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Import):
+            deps |= {r for a in node.names if (r := _resolve(a.name))}
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")[:len(package.split(".")) - node.level + 1]
+                full = ".".join(base + ([node.module] if node.module else []))
+            else:
+                full = node.module or ""
+            for a in node.names:
+                target = _resolve(f"{full}.{a.name}") or _resolve(full)
+                if target:
+                    deps.add(target)
+                    if a.name.startswith("_") and not a.name.startswith("__"):
+                        private.append(f"{a.name} from {full}")
+    deps.discard(module)
+    return deps, private
+
+
+def test_no_file_or_function_is_too_long():
+    long_files = {str(p.relative_to(ROOT)): n for p in MODULES.values()
+                  if (n := p.read_text(encoding="utf-8").count("\n")) >= MAX_FILE_LINES}
+    long_functions = [f"{p.relative_to(ROOT)}:{node.name} ({node.end_lineno - node.lineno + 1})"
+                      for p in MODULES.values()
+                      for node in ast.walk(ast.parse(p.read_text(encoding="utf-8")))
+                      if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef))
+                      and node.end_lineno - node.lineno + 1 > MAX_FUNCTION_LINES]
+    assert long_files == {} and long_functions == []
+
+
+def test_no_import_cycle_and_no_private_name_crosses_a_module():
+    graph, private = {}, {}
+    for module, path in MODULES.items():
+        graph[module], names = _edges(module, path)
+        if names:
+            private[module] = names
+    assert private == {}
+    # depth-first search for a back edge: any cycle among project modules
+    state, cycle = {}, []
+
+    def visit(m, stack):
+        state[m] = "open"
+        for d in sorted(graph[m]):
+            if state.get(d) == "open":
+                cycle.append(stack[stack.index(d):] + [d])
+            elif d not in state:
+                visit(d, stack + [d])
+        state[m] = "done"
+
+    for m in sorted(graph):
+        if m not in state:
+            visit(m, [m])
+    assert cycle == []
+
+
+def test_nothing_cites_a_tracker_outside_the_repository():
+    import re
+
+    texts = [p for pkg in (*PACKAGES, "tests", "notebooks", "scenarios", "docs")
+             for p in (ROOT / pkg).rglob("*") if p.suffix in {".py", ".md", ".ipynb", ".toml"}]
+    offenders = [str(p.relative_to(ROOT)) for p in texts + [ROOT / "README.md"]
+                 if p.name != "test_architecture.py"
+                 and re.search(r"\bissue \d|\bissue #\d", p.read_text(encoding="utf-8"), re.I)]
+    assert offenders == []
