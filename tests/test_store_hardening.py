@@ -211,7 +211,7 @@ def test_corrupted_layout_cache_is_recomputed(damage, reference, tmp_path, caplo
                                            "digest": key, "algorithm": a.value, "n": 5})))
         reason = "shape (4, 3)"
     _part(out, "planned-hex").unlink()  # a chunk to compute, so the layout is needed
-    monkeypatch.setattr(runner, "_LAYOUT_MEMO", {})  # as in a fresh process
+    monkeypatch.setattr("analysis.experiment.layout_cache._LAYOUT_MEMO", {})  # a fresh process
     with caplog.at_level(logging.WARNING, logger="analysis.experiment.store"):
         again = run_experiment(ALGS, SIZES, TRIALS, SEED, out_dir=out, **KW)
     warnings = [r.getMessage() for r in caplog.records]
