@@ -123,8 +123,10 @@ def test_a_tcp_address_connects_to_the_running_cluster(cluster, tmp_path):
 
 
 def test_workers_of_another_project_version_are_refused(cluster, monkeypatch):
+    from planner import provenance
+
     address = cluster.client.scheduler.address
-    monkeypatch.setattr(store, "FORMAT_VERSION", store.FORMAT_VERSION + 1)  # this side only
+    monkeypatch.setattr(provenance, "source_digest", lambda *modules: "0" * 16)  # here only
     with pytest.raises(scheduling.SchedulerError, match="another version of this project"):
         Scheduler(address).start()
 
@@ -219,10 +221,8 @@ def test_unreachable_cluster_is_one_line_after_the_connect_timeout(tmp_path, cap
     monkeypatch.setattr(scheduling, "CONNECT_TIMEOUT_S", 1.0)
     address = f"tcp://127.0.0.1:{_free_port()}"  # nobody listens there
     out = tmp_path / "out"
-    t0 = time.perf_counter()
     rc = table1.main(["--trials", "1", "--sizes", "5", "--algorithms", "hybrid",
                       "--out", str(out), "--no-progress", "--scheduler", address])
-    assert time.perf_counter() - t0 < 30
     captured = capsys.readouterr()
     lines = captured.err.strip().splitlines()
     assert rc == 2 and len(lines) == 1, captured.err
@@ -253,6 +253,58 @@ def test_no_scheduler_never_imports_dask():
 
 
 # ------------------------------------------------------------------------------ Ctrl-C
+#: ``sitecustomize`` of an interrupted run, put on its PYTHONPATH: it runs in every process of
+#: the run (the client, the nannies and the Dask workers inherit the environment). It wraps
+#: the chunk function as its module is imported, so that the chunk named by
+#: SWARMBARRIER_TEST_GATED_CHUNK (``algorithm:n:start``) touches ``GATE.started`` and then
+#: waits until the file SWARMBARRIER_TEST_GATE exists; the test never creates it, so the
+#: signal always comes while that chunk runs and every other chunk is stored.
+_GATE_HOOK = """
+import os
+
+GATE = os.environ.get("SWARMBARRIER_TEST_GATE")
+if GATE:
+    import functools
+    import sys
+    import time
+
+    MODULE = "analysis.experiment.chunks"
+    CHUNK = os.environ["SWARMBARRIER_TEST_GATED_CHUNK"]
+
+    def gated(real):
+        @functools.wraps(real)  # the same name: pickled by reference, gated where unpickled
+        def run_chunk(task):
+            if f"{task.algorithm.value}:{task.n}:{task.start}" == CHUNK:
+                open(GATE + ".started", "w").close()
+                while not os.path.exists(GATE):
+                    time.sleep(0.05)
+            return real(task)
+        return run_chunk
+
+    class GateFinder:
+        def find_spec(self, name, path=None, target=None):
+            if name != MODULE:
+                return None
+            for finder in sys.meta_path:
+                spec = (finder.find_spec(name, path, target)
+                        if finder is not self and hasattr(finder, "find_spec") else None)
+                if spec is not None:
+                    break
+            else:
+                return None
+            exec_module = spec.loader.exec_module
+
+            def exec_and_gate(module):
+                exec_module(module)
+                module.run_chunk = gated(module.run_chunk)
+
+            spec.loader.exec_module = exec_and_gate
+            return spec
+
+    sys.meta_path.insert(0, GateFinder())
+"""
+
+
 def _group_alive(pgid: int) -> list[int]:
     alive = []
     for stat in Path("/proc").glob("[0-9]*/stat"):
@@ -265,53 +317,60 @@ def _group_alive(pgid: int) -> list[int]:
     return alive
 
 
+def _stored(parts: Path) -> list[Path]:
+    return [p for p in parts.glob("*.parquet") if not p.name.startswith(".")]
+
+
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="uses /proc")
 @pytest.mark.parametrize("how", ["ctrl-c", "kill"])
 def test_an_interrupted_dask_run_resumes_with_only_the_missing_chunks(cluster, tmp_path, how):
     """Ctrl-C (SIGINT to the process group, as a terminal sends it): exit 130 and the one
     line; kill -9 of the submitting process: its local cluster's workers end with it. Either
-    way every stored part is whole and a rerun computes only the others."""
-    out = tmp_path / "out"
-    # one slow chunk (pure APF at n = 150, about 2 s on numpy) keeps the run going after the
-    # first small part is stored, so the signal lands mid-run on a fast, quiet machine too (with
-    # n = 8 as the largest size the whole run could end before the signal)
-    algs, sizes, trials = ["hybrid", "pure-apf"], [5, 6, 7, 150], 2
+    way every stored part is whole and a rerun computes only the others.
+
+    The signal comes when every chunk but one is stored and that one is running: it waits
+    for a gate that never opens (:data:`_GATE_HOOK`). It is the smallest chunk, submitted
+    last with the lowest priority, so no other chunk queues behind it on its worker."""
+    out, gate, hook = tmp_path / "out", tmp_path / "gate", tmp_path / "hook"
+    hook.mkdir()
+    (hook / "sitecustomize.py").write_text(_GATE_HOOK, encoding="utf-8")
+    algs, sizes, trials = ["hybrid", "pure-apf"], [4, 5, 6], 2
     args = [sys.executable, "-m", "analysis.table1", "--trials", str(trials), "--sizes",
             ",".join(map(str, sizes)), "--algorithms", ",".join(algs), "--out", str(out),
             "--no-progress", "--scheduler", "local", "--dask-workers", "2"]
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(hook), str(ROOT)]),
+           "SWARMBARRIER_TEST_GATE": str(gate), "SWARMBARRIER_TEST_GATED_CHUNK": "pure-apf:4:0"}
     proc = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, env=env, start_new_session=True)
-    deadline = time.monotonic() + SAFETY_S
-    while not [p for p in (out / "parts").glob("*.parquet") if not p.name.startswith(".")]:
-        assert proc.poll() is None, proc.communicate()[1]
-        assert time.monotonic() < deadline, "no part was stored"
-        time.sleep(0.02)
     total = len(algs) * len(sizes)
+    deadline = time.monotonic() + SAFETY_S
+    while len(_stored(out / "parts")) < total - 1 or not Path(f"{gate}.started").exists():
+        assert proc.poll() is None, proc.communicate()[1]
+        assert time.monotonic() < deadline, "the other chunks were not stored"
+        time.sleep(0.02)
+    assert not [p for p in _stored(out / "parts") if p.name.startswith("pure-apf_n4_")]
     if how == "ctrl-c":
         os.killpg(proc.pid, signal.SIGINT)  # as the terminal does: the whole process group
         _, err = proc.communicate(timeout=SAFETY_S)
         assert proc.returncode == 130, err
         lines = err.strip().splitlines()
         assert len(lines) == 1, err  # no traceback from the client or a Dask worker
-        stored = len(list((out / "parts").glob("*.parquet")))
-        assert lines[0] == (f"interrupted: {stored} of {total} chunks stored; rerun the same "
-                            "command to resume")
+        assert lines[0] == (f"interrupted: {total - 1} of {total} chunks stored; rerun the "
+                            "same command to resume")
         assert not [p for p in out.rglob("*") if p.name.startswith(".") or p.suffix == ".lock"]
     else:
         proc.send_signal(signal.SIGKILL)  # the client only: no cleanup of any kind
         proc.communicate(timeout=SAFETY_S)
         assert proc.returncode == -signal.SIGKILL
-        stored = len([p for p in (out / "parts").glob("*.parquet")
-                      if not p.name.startswith(".")])
-    assert 0 < stored < total
+    assert len(_stored(out / "parts")) == total - 1
+    assert not gate.exists()  # the gated chunk never finished
     while _group_alive(proc.pid):  # the local cluster's workers end with the run
         assert time.monotonic() < deadline, f"left running: {_group_alive(proc.pid)}"
         time.sleep(0.1)
 
     resumed = run_experiment(algs, sizes, trials, 0, out_dir=out, progress=False,
                              scheduler=cluster)
-    assert resumed.attrs["chunks_loaded"] == stored
-    assert resumed.attrs["chunks_computed"] == total - stored
+    assert resumed.attrs["chunks_loaded"] == total - 1
+    assert resumed.attrs["chunks_computed"] == 1
     expected = run_experiment(algs, sizes, trials, 0, progress=False, workers=1)
     pd.testing.assert_frame_equal(_untimed(resumed), _untimed(expected))

@@ -4,7 +4,7 @@ A :class:`Scheduler` is what :func:`analysis.experiment.runner.run_experiment` a
 :func:`analysis.experiment.runner.map_chunks` submit work to:
 
 - ``Scheduler()`` (no address) — today's run: a process pool of this machine
-  (:func:`analysis.experiment.runner.worker_pool`), or in-process for one worker;
+  (:func:`analysis.experiment.processes.worker_pool`), or in-process for one worker;
 - ``Scheduler("local")`` — a ``dask.distributed.LocalCluster`` started on this machine, one
   single-threaded worker process per CPU (or ``workers``), closed with the scheduler;
 - ``Scheduler("tcp://HOST:PORT")`` — a ``Client`` of an existing cluster (started with
@@ -16,8 +16,9 @@ submitted them, which alone writes files (the workers of a remote cluster never 
 store). Every trial draws its numbers from its own seeded stream, so where and in which
 order a job runs does not change its result.
 
-This module imports only the standard library: ``dask`` is imported when a Dask scheduler
-is started, never by ``--help`` or a run without ``--scheduler``.
+This module imports only the standard library (and :mod:`analysis.experiment.processes`,
+which does too): ``dask`` is imported when a Dask scheduler is started, never by ``--help``
+or a run without ``--scheduler``.
 """
 
 from __future__ import annotations
@@ -28,6 +29,8 @@ import re
 import signal
 import threading
 from contextlib import contextmanager
+
+from analysis.experiment.processes import default_workers
 
 _log = logging.getLogger(__name__)
 
@@ -124,23 +127,21 @@ def scheduler_from(args: argparse.Namespace) -> Scheduler | None:
 
 
 def _fingerprint() -> dict:
-    """What a worker's numbers depend on: the digest of every algorithm's chunks (executor,
-    laws, layout search, store format) and the numerics libraries' versions."""
+    """What a worker's numbers depend on: the digest of the project's source
+    (:func:`planner.provenance.source_digest` of the code every result goes through, and of
+    ``analysis``, whose functions the workers run) and the numerics libraries' versions."""
     import platform
 
     import numpy
 
-    from analysis.experiment import store
-    from baselines.registry import Algorithm
-    from planner.model.scenario import Scenario
+    from planner import provenance
 
     try:
         import numba
         numba_version = numba.__version__
     except ImportError:  # pragma: no cover - the numpy path only
         numba_version = None
-    sc = Scenario()
-    return {"project": ",".join(store.digest(a, sc, 0) for a in Algorithm),
+    return {"project": provenance.source_digest(*provenance.RESULT_SOURCES, "analysis"),
             "python": platform.python_version(), "numpy": numpy.__version__,
             "numba": numba_version}
 
@@ -233,8 +234,6 @@ class Scheduler:
     def _start_local(self, distributed) -> None:
         import dask
 
-        from analysis.experiment.runner import default_workers
-
         n = self._workers or default_workers()
         # The workers are started with SIGINT ignored (inherited) and keep ignoring it when
         # the nanny restarts one (the preload): Ctrl-C is for this process to handle. The
@@ -320,8 +319,6 @@ class Scheduler:
     def workers(self) -> int:
         """Worker processes jobs are spread over (a Dask cluster's: as connected now)."""
         if not self.is_dask:
-            from analysis.experiment.runner import default_workers
-
             return self._workers or default_workers()
         return max(1, len(self.client.scheduler_info().get("workers", {})))
 
