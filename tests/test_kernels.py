@@ -19,7 +19,8 @@ import pytest
 from baselines.pure_apf import PureAPF
 from planner.executor import audit, compiled, deployment, engine, safety
 from planner.executor.deployment import DeployRules
-from planner.executor.engine import _step, _Uniforms, run
+from planner.executor.draws import Uniforms
+from planner.executor.engine import _step, run
 from planner.executor.laws import HybridLaw, bind_law
 from planner.executor.reference import straight_line_reference
 from planner.executor.state import Status
@@ -144,7 +145,7 @@ def _replay(sc, n, trials, steps, *, law=None, seed=1, filtered=True):
     law_state = bound.init_state(state.pos, state.target)
     tally = safety.start_tally(state.pos, sc)
     kin = audit.start_audit(state.pos, sc)
-    draws = _Uniforms(rngs, n, bound.n_uniforms)
+    draws = Uniforms(rngs, n, bound.n_uniforms)
     brakes, fired = 0, 0
     for k in range(steps):
         uni = draws.at(k)

@@ -19,7 +19,8 @@ from baselines.pure_apf import PureAPF
 from baselines.pure_pso import IPSO, PurePSO
 from planner.executor import deployment, engine, safety
 from planner.executor.deployment import DeployRules
-from planner.executor.engine import _Uniforms, _step, run
+from planner.executor.draws import Uniforms as _Uniforms
+from planner.executor.engine import _step, run
 from planner.executor.laws import HybridLaw, bind_law
 from planner.executor.neighbors import Neighbourhood, PairCache, verlet_margin
 from planner.executor.reference import straight_line_reference

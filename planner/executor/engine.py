@@ -14,7 +14,7 @@ One step ``t -> t + 1`` is a chain of pure functions::
 
 Random numbers come from each trial's own generator in a fixed order: start positions (unless
 given), tie-break directions of coincident pairs, then the law's ``U(0, 1)`` draws, taken
-``_CHUNK`` steps at a time.
+:data:`planner.executor.draws.CHUNK` steps at a time.
 
 The same step is also compiled (:mod:`planner.executor.compiled`, numba) for the hybrid law in
 the two-phase mode on dense pairs: ``run(kernel=...)`` picks the numpy loop above (the
@@ -25,12 +25,15 @@ to rounding).
 from __future__ import annotations
 
 import time
+from typing import NamedTuple
 
 import numpy as np
 
 from planner.executor import audit, compiled, deployment, limiter, safety
 from planner.executor.deployment import DeployRules, Move
+from planner.executor.draws import Uniforms
 from planner.executor.fields import pair_geometry
+from planner.executor.inputs import checked_inputs, start_positions, start_velocities
 from planner.executor.laws import BoundLaw, HybridLaw, MotionLaw, StepContext, bind_law
 from planner.executor.neighbors import Neighbourhood, PairCache, verlet_margin
 from planner.executor.result import RunResult
@@ -39,6 +42,7 @@ from planner.executor.state import Mode, Status, SwarmState
 from planner.layouts.lattice import PolarGrid
 from planner.model import checks
 from planner.model.scenario import Scenario
+from planner.resources import check_run
 
 __all__ = ["Status", "Mode", "RunResult", "run", "uses_sparse", "uses_compiled",
            "horizon_steps", "EXECUTOR_VERSION"]
@@ -56,24 +60,6 @@ SPARSE_AUTO_N = 150
 #: two-phase mode): where sparse numpy overtakes that kernel (between 400 and 1000 in two
 #: measurements, about 600 on a log scale); the kernel's memory is 6 n^2 floats per trial
 SPARSE_AUTO_N_COMPILED = 600
-_CHUNK = 64  # [steps] random draws are taken from each trial's stream this many steps at once
-
-
-class _Uniforms:
-    """The law's ``U(0, 1)`` draws, ``(batch, n, k)`` per step, from each trial's stream."""
-
-    def __init__(self, rngs, n: int, k: int):
-        self._rngs, self._n, self._k = rngs, n, k
-        self._block = None
-        self._empty = np.empty((len(rngs), n, 0))
-
-    def at(self, step: int) -> np.ndarray:
-        if not self._k:
-            return self._empty
-        if step % _CHUNK == 0:
-            self._block = np.stack([g.random((_CHUNK, self._n, self._k)) for g in self._rngs],
-                                   axis=1)
-        return self._block[step % _CHUNK]
 
 
 def _sparse_mode(pairs, n: int, bound: BoundLaw, *, compilable: bool = False) -> bool:
@@ -150,47 +136,6 @@ def horizon_steps(scenario: Scenario, horizon_s) -> int:
     return int(np.ceil(steps - 1e-9))
 
 
-def _checked_inputs(scenario, n, rngs, *, slots, grid, record, stop_when_settled,
-                    safety_filter, slot_separation=None):
-    """Every argument of :func:`run` checked before any work (``ValueError`` naming it)."""
-    if not isinstance(scenario, Scenario):
-        raise ValueError(f"scenario must be a Scenario, got {type(scenario).__name__}")
-    n = checks.count("n", n)
-    if isinstance(rngs, np.random.Generator) or not isinstance(rngs, (list, tuple)):
-        raise ValueError("rngs must be a list of numpy.random.Generator, one per trial "
-                         f"(planner.model.rng.trial_rngs), got {type(rngs).__name__}")
-    if len(rngs) == 0:
-        raise ValueError("rngs must hold one generator per trial (got none)")
-    rngs = [checks.generator(f"rngs[{k}]", g) for k, g in enumerate(rngs)]
-    if slot_separation is not None:
-        checks.positive("slot_separation", slot_separation)
-    if grid is not None and not isinstance(grid, PolarGrid):
-        raise ValueError(f"grid must be a PolarGrid or None, got {type(grid).__name__}")
-    checks.flag("record", record)
-    checks.flag("stop_when_settled", stop_when_settled)
-    if safety_filter is not None:
-        checks.flag("safety_filter", safety_filter)
-    if slots is not None:
-        arr = checks.finite_array("slots", slots, (3,))
-        if arr.shape != (len(rngs), n, 3) and not (len(rngs) == 1 and arr.shape == (n, 3)):
-            raise ValueError(f"slots must have shape ({len(rngs)}, {n}, 3) (one slot per UAV "
-                             f"of each of the {len(rngs)} trials), got {arr.shape}")
-        per_trial = arr.reshape(-1, n, 3)
-        if np.any(per_trial[..., 2] < scenario.ground_clearance):
-            raise ValueError(f"slots: a slot lies below ground_clearance "
-                             f"({scenario.ground_clearance} m; lowest z "
-                             f"{float(per_trial[..., 2].min()):.6g} m)")
-        sep = 2 * scenario.safety_radius if slot_separation is None else checks.positive(
-            "slot_separation", slot_separation)
-        for b, trial in enumerate(per_trial):
-            if b and np.array_equal(trial, per_trial[b - 1]):
-                continue
-            checks.separated_points(f"slots[{b}]" if len(per_trial) > 1 else "slots", trial,
-                                    sep)
-        slots = np.asarray(slots) if isinstance(slots, np.ndarray) else arr
-    return n, rngs, slots
-
-
 def _step(state: SwarmState, law_state, tally: SafetyTally, kin: audit.KinematicTally,
           count: int, *, bound: BoundLaw, rules: DeployRules, tiebreak: np.ndarray,
           uniforms: np.ndarray, reference, filtered: bool, sparse: bool | PairCache = False):
@@ -226,6 +171,106 @@ def _step(state: SwarmState, law_state, tally: SafetyTally, kin: audit.Kinematic
         tally = safety.tally_step(tally, state.pos, new.pos, sc)
     kin = audit.audit_step(kin, state.pos, new.pos, state.vel, new.vel, sc)
     return new, law_state, tally, kin, braked
+
+
+def _paths(kernel, pairs, n: int, bound: BoundLaw, *, slots, reference, velocities):
+    """``(sparse, fly_compiled)``: whether :func:`run` takes the sparse pair path and whether
+    it flies the compiled kernel (``kernel`` and ``pairs`` checked here)."""
+    sparse = _sparse_mode(pairs, n, bound, compilable=_compilable(
+        kernel, bound, slots=slots, reference=reference, velocities=velocities))
+    if velocities is not None and kernel == "numba":
+        raise ValueError("kernel='numba' flies from rest only; with velocities use "
+                         "kernel='numpy' or 'auto'")
+    fly_compiled = velocities is None and _compiled_mode(kernel, bound, slots=slots,
+                                                         reference=reference, sparse=sparse)
+    return sparse, fly_compiled
+
+
+class _Start(NamedTuple):
+    """A batch at ``t = 0``: what the step loop starts from."""
+
+    pos: np.ndarray  # (batch, n, 3) start positions
+    tiebreak: np.ndarray  # (batch, n, 3) tie-break vectors of coincident pairs
+    state: SwarmState
+    law_state: object
+    tally: SafetyTally
+    kin: audit.KinematicTally
+    conflicts: np.ndarray  # (batch,) start pairs closer than start_separation
+    pairs: bool | PairCache  # the sparse path's Verlet list, or False (dense)
+
+
+def _start(scenario: Scenario, n: int, rngs, rules: DeployRules, bound: BoundLaw, *, starts,
+           slots, velocities, sparse: bool, filtered: bool) -> _Start:
+    """The batch at ``t = 0``: start positions, tie-break vectors (in this order from each
+    trial's stream), state, the law's state, the pair tally and the kinematic audit."""
+    pos = start_positions(scenario, n, rngs, starts)
+    tiebreak = np.stack([g.standard_normal((n, 3)) for g in rngs])
+    state = start_velocities(deployment.initial_state(pos, rules, slots=slots), velocities,
+                             scenario)
+    law_state = bound.init_state(state.pos, state.target)
+    pairs = False
+    if sparse:
+        hood0 = Neighbourhood(state.pos)
+        tally = safety.start_tally_sparse(state.pos, scenario, hood0)
+        conflicts = safety.close_pairs(pos, scenario.start_separation, hood0)
+        # from here on, the run's Verlet list (rebuilt every few steps, not every step)
+        pairs = PairCache(len(rngs), n, margin=verlet_margin(scenario),
+                          cutoff=_sparse_cutoff(bound, filtered))
+    else:
+        tally = safety.start_tally(state.pos, scenario)
+        conflicts = safety.close_pairs(pos, scenario.start_separation)
+    kin = audit.start_audit(state.pos, scenario)
+    return _Start(pos, tiebreak, state, law_state, tally, kin, conflicts, pairs)
+
+
+def _fly_compiled(start: _Start, *, bound, rules, rngs, steps_total, filtered,
+                  stop_when_settled, record, reference):
+    """Every trial through one call of the compiled kernel (:func:`compiled.fly_hybrid`):
+    ``(state, law_state, tally, kin, brakes, steps, trajectory)``."""
+    return compiled.fly_hybrid(
+        start.state, start.law_state, start.tally, start.kin, bound=bound, rules=rules,
+        tiebreak=start.tiebreak, rngs=rngs, steps_total=steps_total, filtered=filtered,
+        stop_when_settled=stop_when_settled, record=record)
+
+
+def _fly_numpy(start: _Start, *, bound, rules, rngs, steps_total, filtered,
+               stop_when_settled, record, reference):
+    """The batch stepped through the numpy stages (:func:`_step`), as
+    :func:`_fly_compiled`."""
+    state, law_state, tally, kin = start.state, start.law_state, start.tally, start.kin
+    brakes = np.zeros(state.batch, dtype=np.int64)
+    draws = Uniforms(rngs, state.n, bound.n_uniforms)
+    traj = [state.pos] if record else None
+    steps = steps_total
+    for k in range(steps_total):
+        if stop_when_settled and state.settled:
+            steps = k
+            break
+        state, law_state, tally, kin, braked = _step(
+            state, law_state, tally, kin, k + 1, bound=bound, rules=rules,
+            tiebreak=start.tiebreak, uniforms=draws.at(k), reference=reference,
+            filtered=filtered, sparse=start.pairs)
+        brakes += braked
+        if record:
+            traj.append(state.pos)
+    return state, law_state, tally, kin, brakes, steps, np.stack(traj) if record else None
+
+
+def _result(scenario: Scenario, bound: BoundLaw, start: _Start, flown, *, planned: bool,
+            horizon: int, filtered: bool, wall0: float, cpu0: float) -> RunResult:
+    """The :class:`RunResult` of a flight ``flown`` (what :func:`_fly_numpy` returns)."""
+    state, _, tally, kin, brakes, steps, traj = flown
+    return RunResult(
+        scenario=scenario, law=bound.name, mode=Mode.PLANNED if planned else Mode.TWO_PHASE,
+        start=start.pos.copy(), final_pos=state.pos, final_vel=state.vel, status=state.status,
+        slot=state.slot, assign_step=state.assign_step, hover_step=state.hover_step,
+        trigger_step=state.trigger_step, violations=tally.violations,
+        collisions=tally.collisions, min_pair_distance=tally.min_pair, steps=steps,
+        horizon_steps=horizon, wall_s=time.perf_counter() - wall0,
+        cpu_s=time.process_time() - cpu0, max_speed_mps=kin.max_speed,
+        max_accel_mps2=kin.max_accel, min_altitude_m=kin.min_altitude,
+        ground_contacts=kin.ground_contacts, safety=filtered, filter_brakes=brakes,
+        start_conflicts=start.conflicts, trajectory=traj)
 
 
 def run(scenario: Scenario, n: int, rngs: list[np.random.Generator], *,
@@ -274,98 +319,26 @@ def run(scenario: Scenario, n: int, rngs: list[np.random.Generator], *,
         :mod:`planner.executor.compiled` (the hybrid law in the two-phase mode on dense pairs
         only; ``ValueError`` otherwise); ``auto`` is numba wherever it is supported
     """
-    n, rngs, slots = _checked_inputs(scenario, n, rngs, slots=slots, grid=grid,
-                                     record=record, stop_when_settled=stop_when_settled,
-                                     safety_filter=safety_filter,
-                                     slot_separation=slot_separation)
-    batch = len(rngs)
+    n, rngs, slots = checked_inputs(scenario, n, rngs, slots=slots, grid=grid, record=record,
+                                    stop_when_settled=stop_when_settled,
+                                    safety_filter=safety_filter,
+                                    slot_separation=slot_separation)
     bound = bind_law(HybridLaw() if law is None else law, scenario)
-    sparse = _sparse_mode(pairs, n, bound, compilable=_compilable(
-        kernel, bound, slots=slots, reference=reference, velocities=velocities))
-    if velocities is not None and kernel == "numba":
-        raise ValueError("kernel='numba' flies from rest only; with velocities use "
-                         "kernel='numpy' or 'auto'")
-    fly_compiled = velocities is None and _compiled_mode(kernel, bound, slots=slots,
-                                                         reference=reference, sparse=sparse)
+    filtered = bound.safety_default if safety_filter is None else bool(safety_filter)
+    sparse, fly_compiled = _paths(kernel, pairs, n, bound, slots=slots, reference=reference,
+                                  velocities=velocities)
     rules = DeployRules.of(scenario, grid)
     steps_total = horizon_steps(scenario, horizon_s)
-    from planner.resources import check_run
-
-    check_run(batch, n, steps_total, record=record, force=True,  # memory only: a CLI caps work
-              trials_option="len(rngs) =", n_option="n =", sparse=sparse)
-
+    check_run(len(rngs), n, steps_total, record=record, force=True,  # memory only: a CLI
+              trials_option="len(rngs) =", n_option="n =", sparse=sparse)  # caps the work
     if fly_compiled:
         compiled.warm_up()  # numba's import and the kernel's load stay out of wall_s
     wall0, cpu0 = time.perf_counter(), time.process_time()
-    if starts is None:
-        pos = np.stack([scenario.sample_starts(n, g) for g in rngs])
-    else:
-        pos = checks.finite_array("starts", starts, (n, 3))
-        if pos.size != batch * n * 3:
-            raise ValueError(f"starts must have shape ({batch}, {n}, 3) (one start per UAV of "
-                             f"each of the {batch} trials), got {pos.shape}")
-        pos = pos.reshape(batch, n, 3).copy()
-        if np.any(pos[..., 2] < scenario.ground_clearance):
-            raise ValueError(f"starts: a UAV starts below ground_clearance "
-                             f"({scenario.ground_clearance} m; lowest z "
-                             f"{float(pos[..., 2].min()):.6g} m)")
-    tiebreak = np.stack([g.standard_normal((n, 3)) for g in rngs])
-    state = deployment.initial_state(pos, rules, slots=slots)
-    if velocities is not None:
-        vel = checks.finite_array("velocities", velocities, (n, 3))
-        if vel.size != batch * n * 3:
-            raise ValueError(f"velocities must have shape ({batch}, {n}, 3) (one per UAV of "
-                             f"each of the {batch} trials), got {vel.shape}")
-        vel = vel.reshape(batch, n, 3).astype(float)
-        fastest = float(np.linalg.norm(vel, axis=-1).max())
-        if fastest > scenario.v_max * (1 + 1e-12):
-            raise ValueError(f"velocities: a start speed of {fastest:.6g} m/s is over v_max "
-                             f"= {scenario.v_max:g} m/s")
-        state = state.replace(vel=vel)
-    law_state = bound.init_state(state.pos, state.target)
-    if sparse:
-        hood0 = Neighbourhood(state.pos)
-        tally = safety.start_tally_sparse(state.pos, scenario, hood0)
-        start_conflicts = safety.close_pairs(pos, scenario.start_separation, hood0)
-        # from here on, the run's Verlet list (rebuilt every few steps, not every step)
-        sparse = PairCache(batch, n, margin=verlet_margin(scenario), cutoff=_sparse_cutoff(
-            bound, bound.safety_default if safety_filter is None else bool(safety_filter)))
-    else:
-        tally = safety.start_tally(state.pos, scenario)
-        start_conflicts = safety.close_pairs(pos, scenario.start_separation)
-    kin = audit.start_audit(state.pos, scenario)
-    filtered = bound.safety_default if safety_filter is None else bool(safety_filter)
-    brakes = np.zeros(batch, dtype=np.int64)
-    draws = _Uniforms(rngs, n, bound.n_uniforms)
-    traj = [state.pos] if record else None
-
-    steps = steps_total
-    if fly_compiled:
-        state, law_state, tally, kin, brakes, steps, traj = compiled.fly_hybrid(
-            state, law_state, tally, kin, bound=bound, rules=rules, tiebreak=tiebreak,
-            rngs=rngs, steps_total=steps_total, filtered=filtered,
-            stop_when_settled=stop_when_settled, record=record)
-    else:
-        for k in range(steps_total):
-            if stop_when_settled and state.settled:
-                steps = k
-                break
-            state, law_state, tally, kin, braked = _step(
-                state, law_state, tally, kin, k + 1, bound=bound, rules=rules,
-                tiebreak=tiebreak, uniforms=draws.at(k), reference=reference,
-                filtered=filtered, sparse=sparse)
-            brakes += braked
-            if record:
-                traj.append(state.pos)
-
-    return RunResult(
-        scenario=scenario, law=bound.name, mode=Mode.TWO_PHASE if slots is None else Mode.PLANNED,
-        start=pos.copy(), final_pos=state.pos, final_vel=state.vel, status=state.status,
-        slot=state.slot, assign_step=state.assign_step, hover_step=state.hover_step,
-        trigger_step=state.trigger_step, violations=tally.violations,
-        collisions=tally.collisions, min_pair_distance=tally.min_pair, steps=steps,
-        horizon_steps=steps_total, wall_s=time.perf_counter() - wall0,
-        cpu_s=time.process_time() - cpu0, max_speed_mps=kin.max_speed,
-        max_accel_mps2=kin.max_accel, min_altitude_m=kin.min_altitude,
-        ground_contacts=kin.ground_contacts, safety=filtered, filter_brakes=brakes,
-        start_conflicts=start_conflicts, trajectory=np.stack(traj) if record else None)
+    start = _start(scenario, n, rngs, rules, bound, starts=starts, slots=slots,
+                   velocities=velocities, sparse=sparse, filtered=filtered)
+    fly = _fly_compiled if fly_compiled else _fly_numpy
+    flown = fly(start, bound=bound, rules=rules, rngs=rngs, steps_total=steps_total,
+                filtered=filtered, stop_when_settled=stop_when_settled, record=record,
+                reference=reference)
+    return _result(scenario, bound, start, flown, planned=slots is not None,
+                   horizon=steps_total, filtered=filtered, wall0=wall0, cpu0=cpu0)

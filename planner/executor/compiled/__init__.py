@@ -1,14 +1,16 @@
-"""Compiled executor kernels (issue 11 item 3): the hybrid law in the two-phase mode with numba.
+"""Compiled executor kernels: the hybrid law in the two-phase mode with numba.
 
 :func:`planner.executor.engine.run` with ``kernel="numba"`` (or ``"auto"`` where supported)
 flies each trial of the batch through ONE call of the compiled kernel
 (:func:`planner.executor.compiled.hybrid.advance`) for the whole horizon, instead of stepping
-the batch through the numpy stages. Same model, same order of operations, same random
+the batch through the numpy stages. The kernel's stages (:mod:`~.compiled.law`,
+:mod:`~.compiled.limiter`, :mod:`~.compiled.deployment`, :mod:`~.compiled.tally`) are named
+after the numpy functions they compile. Same model, same order of operations, same random
 streams: the kernel starts from the state, tally and audit the engine set up, and the law's
 ``U(0, 1)`` draws are taken from each trial's generator here exactly as the engine takes them
-(``(_CHUNK, n, k)`` blocks; one draw of several blocks is the same stream), so a numba run
-equals the numpy run to rounding (``tests/test_kernels.py``). Single-threaded: a batch is a
-loop over its trials; spread trials over processes.
+(``(CHUNK, n, k)`` blocks, :mod:`planner.executor.draws`; one draw of several blocks is the
+same stream), so a numba run equals the numpy run to rounding (``tests/test_kernels.py``).
+Single-threaded: a batch is a loop over its trials; spread trials over processes.
 
 Supported: the hybrid law (:class:`~planner.executor.laws.HybridLaw`, any gains, any
 :class:`~planner.executor.laws.Reachability`, braking guard and safety filter on or off) in
@@ -17,7 +19,8 @@ what else a run asks for.
 
 numba is imported only when a kernel runs (the first call of :func:`fly_hybrid` or
 :func:`step_hybrid`); the machine code is cached on disk (``cache=True``), so only the first
-process on a machine compiles.
+process on a machine compiles. This package imports nothing of
+:mod:`planner.executor.engine` (the engine imports it).
 """
 
 from __future__ import annotations
@@ -25,6 +28,11 @@ from __future__ import annotations
 import numpy as np
 
 from planner.executor.audit import KinematicTally
+from planner.executor.compiled import layout as lay
+from planner.executor.deployment import LANDED_M
+from planner.executor.draws import CHUNK, blocks
+from planner.executor.laws import BoundHybrid, HybridState, Reachability
+from planner.executor.limiter import ARRIVE_BRAKE_FRACTION, FILTER_MARGIN_M
 from planner.executor.safety import SafetyTally
 from planner.executor.state import SwarmState
 
@@ -34,22 +42,28 @@ __all__ = ["KERNELS", "fly_hybrid", "step_hybrid", "unsupported", "warm_up"]
 KERNELS = ("auto", "numpy", "numba")
 
 
+
 _warm = False
 
 
 def warm_up() -> None:
     """Import numba and load (or, the first time on a machine, compile) the kernel once per
-    process, on a two-UAV one-step run, so that no run's ``wall_s`` includes it."""
+    process, by a call of no steps on arrays of the types a run passes, so that no run's
+    ``wall_s`` includes it."""
     global _warm
     if _warm:
         return
     _warm = True
-    from planner.executor.engine import run
-    from planner.model.scenario import Scenario
+    from planner.executor.compiled import hybrid
 
-    sc = Scenario()
-    run(sc, 2, [np.random.default_rng(0)], horizon_s=sc.dt, kernel="numba")
-
+    n, m = 2, 1
+    f2, i1 = np.zeros((n, 3)), np.zeros(n, np.int64)
+    trial = lay.Trial(f2, f2.copy(), np.zeros(n, np.int8), f2.copy(), f2.copy(), i1,
+                      i1.copy(), i1.copy(), np.zeros(m), np.zeros((n, n)))
+    inputs = lay.Inputs(f2.copy(), np.zeros((m, 3)), np.zeros((1, n, 3)))
+    params = lay.Params(np.zeros(lay.N_FLOAT), np.zeros(lay.N_INT, np.int64))
+    tally = lay.Tally(np.zeros(lay.N_COUNTS, np.int64), np.zeros(lay.N_EXTREMES))
+    hybrid.advance(trial, inputs, params, tally, 1, 0, np.empty((0, n, 3)))
 
 def unsupported(bound, *, slots, reference, sparse: bool) -> str | None:
     """Why the compiled kernel cannot fly this run (``None``: it can).
@@ -60,8 +74,6 @@ def unsupported(bound, *, slots, reference, sparse: bool) -> str | None:
     slots, reference : the run's ``slots`` and ``reference`` (planned mode when given)
     sparse : bool — whether the run takes the sparse pair path
     """
-    from planner.executor.laws import BoundHybrid
-
     why = []
     if type(bound) is not BoundHybrid:
         why.append(f"the law is {bound.name!r} (the kernel flies the hybrid law only)")
@@ -78,46 +90,42 @@ def unsupported(bound, *, slots, reference, sparse: bool) -> str | None:
 
 
 def _params(bound, rules, *, filtered: bool, stop_when_settled: bool):
-    """The kernel's ``fp`` (float64) and ``ip`` (int64) parameter arrays."""
-    from planner.executor import deployment
-    from planner.executor.compiled import hybrid as h
-    from planner.executor.laws import Reachability
-    from planner.executor.limiter import ARRIVE_BRAKE_FRACTION, FILTER_MARGIN_M
-
+    """The kernel's :class:`~planner.executor.compiled.layout.Params`: the ``fp`` (float64)
+    and ``ip`` (int64) parameter arrays."""
     sc, law = bound.scenario, bound.law
     fl = law.fields
-    fp = np.empty(h.N_FLOAT)
-    fp[h.DT], fp[h.A_MAX], fp[h.V_MAX], fp[h.R_SENSE] = sc.dt, sc.a_max, sc.v_max, \
-        sc.sensing_radius
-    fp[h.D_FLOOR], fp[h.K_ATT], fp[h.K_REP] = fl.d_floor, fl.k_att, fl.k_rep
-    fp[h.FADE_RADIUS], fp[h.HOVER_RANGE] = fl.goal_fade_radius, fl.hover_range
-    fp[h.OMEGA], fp[h.ETA], fp[h.V_STALL], fp[h.BETA_MAX] = law.omega, law.eta, law.v_stall, \
-        law.beta_max
-    fp[h.TARGET_TOL], fp[h.A_BRAKE], fp[h.BRAKE_STOP] = law.target_tolerance, bound.a_brake, \
-        law.brake_stop_distance
-    fp[h.D_SAFE], fp[h.D_COLLIDE], fp[h.Z_LOW] = sc.safe_distance, sc.collide_distance, \
-        sc.ground_clearance
-    fp[h.NEED] = sc.safe_distance + FILTER_MARGIN_M
-    fp[h.ARRIVE_TOL], fp[h.ARRIVE_SPEED] = sc.arrive_tolerance, sc.arrive_speed_tolerance
-    fp[h.ARRIVE_BRAKE] = ARRIVE_BRAKE_FRACTION * sc.a_max
-    fp[h.PLANE_TOL], fp[h.SAFE2], fp[h.LANDED] = rules.plane_tolerance, rules.safe2, \
-        deployment.LANDED_M
-    fp[h.T1X:h.T1Z + 1] = rules.t1
-    fp[h.NX:h.NZ + 1] = rules.normal
-    reach = {Reachability.LITERAL: h.REACH_LITERAL, Reachability.GOAL_FADE: h.REACH_GOAL_FADE,
-             Reachability.HOVER_SHORT_RANGE: h.REACH_HOVER_SHORT}[fl.reachability]
-    ip = np.empty(h.N_INT, dtype=np.int64)
-    ip[h.STALL_STEPS], ip[h.REACH], ip[h.BRAKING] = law.stall_steps, reach, law.braking
-    ip[h.FILTERED], ip[h.STOP_SETTLED] = filtered, stop_when_settled
-    return fp, ip
+    fp = np.empty(lay.N_FLOAT)
+    for at, value in ((lay.DT, sc.dt), (lay.A_MAX, sc.a_max), (lay.V_MAX, sc.v_max),
+                      (lay.R_SENSE, sc.sensing_radius), (lay.D_FLOOR, fl.d_floor),
+                      (lay.K_ATT, fl.k_att), (lay.K_REP, fl.k_rep),
+                      (lay.FADE_RADIUS, fl.goal_fade_radius), (lay.HOVER_RANGE, fl.hover_range),
+                      (lay.OMEGA, law.omega), (lay.ETA, law.eta), (lay.V_STALL, law.v_stall),
+                      (lay.BETA_MAX, law.beta_max), (lay.TARGET_TOL, law.target_tolerance),
+                      (lay.A_BRAKE, bound.a_brake), (lay.BRAKE_STOP, law.brake_stop_distance),
+                      (lay.D_SAFE, sc.safe_distance), (lay.D_COLLIDE, sc.collide_distance),
+                      (lay.Z_LOW, sc.ground_clearance),
+                      (lay.NEED, sc.safe_distance + FILTER_MARGIN_M),
+                      (lay.ARRIVE_TOL, sc.arrive_tolerance),
+                      (lay.ARRIVE_SPEED, sc.arrive_speed_tolerance),
+                      (lay.ARRIVE_BRAKE, ARRIVE_BRAKE_FRACTION * sc.a_max),
+                      (lay.PLANE_TOL, rules.plane_tolerance), (lay.SAFE2, rules.safe2),
+                      (lay.LANDED, LANDED_M)):
+        fp[at] = value
+    fp[lay.T1X:lay.T1Z + 1] = rules.t1
+    fp[lay.NX:lay.NZ + 1] = rules.normal
+    reach = {Reachability.LITERAL: lay.REACH_LITERAL,
+             Reachability.GOAL_FADE: lay.REACH_GOAL_FADE,
+             Reachability.HOVER_SHORT_RANGE: lay.REACH_HOVER_SHORT}[fl.reachability]
+    ip = np.empty(lay.N_INT, dtype=np.int64)
+    ip[lay.STALL_STEPS], ip[lay.REACH], ip[lay.BRAKING] = law.stall_steps, reach, law.braking
+    ip[lay.FILTERED], ip[lay.STOP_SETTLED] = filtered, stop_when_settled
+    return lay.Params(fp, ip)
 
 
 class _Trials:
     """The batch's state as the kernel's per-trial arrays (copies; the kernel writes them)."""
 
     def __init__(self, state: SwarmState, law_state, tally: SafetyTally, kin: KinematicTally):
-        from planner.executor.compiled import hybrid as h
-
         c = np.ascontiguousarray
         self.pos, self.vel = c(state.pos, float).copy(), c(state.vel, float).copy()
         self.status = c(state.status, np.int8).copy()
@@ -128,45 +136,50 @@ class _Trials:
         self.clear2 = c(state.clearance2, float).copy()
         self.dist = c(tally.distance, float).copy()
         batch = self.pos.shape[0]
-        self.counts = np.zeros((batch, h.N_COUNTS), dtype=np.int64)
-        self.counts[:, h.TRIGGER] = state.trigger_step
-        self.counts[:, h.VIOLATIONS] = tally.violations
-        self.counts[:, h.COLLISIONS] = tally.collisions
-        self.counts[:, h.CONTACTS] = kin.ground_contacts
-        self.extremes = np.empty((batch, h.N_EXTREMES))
-        self.extremes[:, h.MIN_PAIR] = tally.min_pair
-        self.extremes[:, h.MAX_SPEED] = kin.max_speed
-        self.extremes[:, h.MAX_ACCEL] = kin.max_accel
-        self.extremes[:, h.MIN_ALT] = kin.min_altitude
+        self.counts = np.zeros((batch, lay.N_COUNTS), dtype=np.int64)
+        self.counts[:, lay.TRIGGER] = state.trigger_step
+        self.counts[:, lay.VIOLATIONS] = tally.violations
+        self.counts[:, lay.COLLISIONS] = tally.collisions
+        self.counts[:, lay.CONTACTS] = kin.ground_contacts
+        self.extremes = np.empty((batch, lay.N_EXTREMES))
+        self.extremes[:, lay.MIN_PAIR] = tally.min_pair
+        self.extremes[:, lay.MAX_SPEED] = kin.max_speed
+        self.extremes[:, lay.MAX_ACCEL] = kin.max_accel
+        self.extremes[:, lay.MIN_ALT] = kin.min_altitude
 
-    def advance(self, b: int, *, tiebreak, cands, uniforms, fp, ip, first_count: int,
+    def advance(self, b: int, inputs: lay.Inputs, params: lay.Params, *, first_count: int,
                 n_steps: int, record) -> int:
-        from planner.executor.compiled import hybrid as h
+        """Fly trial ``b`` through the kernel (:func:`.compiled.hybrid.advance`)."""
+        from planner.executor.compiled import hybrid
 
-        return int(h.advance(self.pos[b], self.vel[b], self.status[b], self.target[b],
-                             self.slot[b], self.assign_step[b], self.hover_step[b],
-                             self.stall[b], self.clear2[b], self.dist[b], tiebreak, cands,
-                             uniforms, fp, ip, self.counts[b], self.extremes[b], first_count,
-                             n_steps, record))
+        trial = lay.Trial(self.pos[b], self.vel[b], self.status[b], self.target[b],
+                          self.slot[b], self.assign_step[b], self.hover_step[b], self.stall[b],
+                          self.clear2[b], self.dist[b])
+        tally = lay.Tally(self.counts[b], self.extremes[b])
+        return int(hybrid.advance(trial, inputs, params, tally, first_count, n_steps, record))
 
     def results(self):
         """``(state, law_state, tally, kin, brakes)`` as the numpy path has them."""
-        from planner.executor.compiled import hybrid as h
-        from planner.executor.laws import HybridState
-
         cnt, ext = self.counts, self.extremes
         state = SwarmState(pos=self.pos, vel=self.vel, status=self.status, target=self.target,
                            slot=self.slot, assign_step=self.assign_step,
-                           hover_step=self.hover_step, trigger_step=cnt[:, h.TRIGGER].copy(),
+                           hover_step=self.hover_step, trigger_step=cnt[:, lay.TRIGGER].copy(),
                            clearance2=self.clear2)
-        tally = SafetyTally(distance=self.dist, violations=cnt[:, h.VIOLATIONS].copy(),
-                            collisions=cnt[:, h.COLLISIONS].copy(),
-                            min_pair=ext[:, h.MIN_PAIR].copy())
-        kin = KinematicTally(max_speed=ext[:, h.MAX_SPEED].copy(),
-                             max_accel=ext[:, h.MAX_ACCEL].copy(),
-                             min_altitude=ext[:, h.MIN_ALT].copy(),
-                             ground_contacts=cnt[:, h.CONTACTS].copy())
-        return state, HybridState(stall_count=self.stall), tally, kin, cnt[:, h.BRAKES].copy()
+        tally = SafetyTally(distance=self.dist, violations=cnt[:, lay.VIOLATIONS].copy(),
+                            collisions=cnt[:, lay.COLLISIONS].copy(),
+                            min_pair=ext[:, lay.MIN_PAIR].copy())
+        kin = KinematicTally(max_speed=ext[:, lay.MAX_SPEED].copy(),
+                             max_accel=ext[:, lay.MAX_ACCEL].copy(),
+                             min_altitude=ext[:, lay.MIN_ALT].copy(),
+                             ground_contacts=cnt[:, lay.CONTACTS].copy())
+        return state, HybridState(stall_count=self.stall), tally, kin, cnt[:, lay.BRAKES].copy()
+
+
+def _inputs(tiebreak, rules, uniforms) -> lay.Inputs:
+    """One trial's :class:`~planner.executor.compiled.layout.Inputs` (C-contiguous float64)."""
+    c = np.ascontiguousarray
+    return lay.Inputs(c(tiebreak, dtype=float), c(rules.candidates, dtype=float),
+                      c(uniforms, dtype=float))
 
 
 def fly_hybrid(state: SwarmState, law_state, tally: SafetyTally, kin: KinematicTally, *,
@@ -182,31 +195,26 @@ def fly_hybrid(state: SwarmState, law_state, tally: SafetyTally, kin: KinematicT
     ``(steps + 1, batch, n, 3)`` (or None) holds a trial that settled earlier at rest. Each
     generator ends where the engine leaves it.
     """
-    from planner.executor.engine import _CHUNK
-
     batch, n = state.pos.shape[:2]
     k_u = bound.n_uniforms
-    fp, ip = _params(bound, rules, filtered=filtered, stop_when_settled=stop_when_settled)
+    params = _params(bound, rules, filtered=filtered, stop_when_settled=stop_when_settled)
     trials = _Trials(state, law_state, tally, kin)
-    tiebreak = np.ascontiguousarray(tiebreak, dtype=float)
-    cands = np.ascontiguousarray(rules.candidates, dtype=float)
     rec = np.empty((batch, steps_total + 1 if record else 0, n, 3))
     if record:
         rec[:, 0] = state.pos
-    blocks = -(-steps_total // _CHUNK)
+    drawn = blocks(steps_total)
     saved = [g.bit_generator.state for g in rngs]
     done = np.empty(batch, dtype=np.int64)
     for b, g in enumerate(rngs):
-        uniforms = g.random((blocks * _CHUNK, n, k_u))
-        done[b] = trials.advance(b, tiebreak=tiebreak[b], cands=cands, uniforms=uniforms,
-                                 fp=fp, ip=ip, first_count=1, n_steps=steps_total,
+        inputs = _inputs(tiebreak[b], rules, g.random((drawn * CHUNK, n, k_u)))
+        done[b] = trials.advance(b, inputs, params, first_count=1, n_steps=steps_total,
                                  record=rec[b])
     steps = int(done.max())
-    used = -(-steps // _CHUNK)
-    if used < blocks:  # the engine draws a block only for the steps it flies
+    used = blocks(steps)
+    if used < drawn:  # the engine draws a block only for the steps it flies
         for g, st in zip(rngs, saved):
             g.bit_generator.state = st
-            g.random((used * _CHUNK, n, k_u))
+            g.random((used * CHUNK, n, k_u))
     traj = None
     if record:
         for b in range(batch):  # a trial that settled earlier stays at rest
@@ -222,13 +230,10 @@ def step_hybrid(state: SwarmState, law_state, tally: SafetyTally, kin: Kinematic
     """One step of every trial through the kernel, as ``planner.executor.engine._step`` takes
     it (``uniforms`` ``(batch, n, k)`` this step's draws, ``count`` the step count at its end);
     returns ``(state, law_state, tally, kin, braked)`` with ``braked`` ``(batch,)``."""
-    fp, ip = _params(bound, rules, filtered=filtered, stop_when_settled=False)
+    params = _params(bound, rules, filtered=filtered, stop_when_settled=False)
     trials = _Trials(state, law_state, tally, kin)
-    tiebreak = np.ascontiguousarray(tiebreak, dtype=float)
-    cands = np.ascontiguousarray(rules.candidates, dtype=float)
-    uniforms = np.ascontiguousarray(uniforms, dtype=float)
     none = np.empty((0, state.n, 3))
     for b in range(state.batch):
-        trials.advance(b, tiebreak=tiebreak[b], cands=cands, uniforms=uniforms[b:b + 1],
-                       fp=fp, ip=ip, first_count=count, n_steps=1, record=none)
+        trials.advance(b, _inputs(tiebreak[b], rules, uniforms[b:b + 1]), params,
+                       first_count=count, n_steps=1, record=none)
     return trials.results()
