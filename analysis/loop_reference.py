@@ -30,7 +30,7 @@ each naming its counterpart: the law's in :mod:`analysis.loop_law`, the limiter'
 
 Random numbers are drawn from the trial's generator exactly as
 :func:`planner.executor.engine.run` draws them (starts, tie-break vectors, then the law's
-draws ``64`` steps at a time), so for the same generator the result equals the engine's to
+draws :data:`planner.executor.draws.CHUNK` steps at a time), so for the same generator the result equals the engine's to
 rounding (``tests/test_bench.py``: positions to 1e-9 m).
 
 The same loops, compiled with numba on numpy arrays (each unique pair once per pass), are the
@@ -50,7 +50,8 @@ import numpy as np
 
 from analysis.loop_law import desired_velocity, dot, norm, pair_geometry
 from analysis.loop_limiter import limit_velocity
-from planner.executor.deployment import DeployRules
+from planner.executor.deployment import LANDED_M, DeployRules
+from planner.executor.draws import CHUNK
 from planner.executor.laws import HybridLaw
 from planner.executor.state import Status
 from planner.layouts.lattice import PolarGrid
@@ -60,8 +61,6 @@ __all__ = ["LoopResult", "run_loop", "LoopRules", "LoopSwarm", "LoopTally", "Loo
            "initial_state", "trigger", "arrivals", "ready_queue", "advance", "start_tally",
            "tally_step", "start_audit", "audit_step", "step"]
 
-_CHUNK = 64  # as planner.executor.engine._CHUNK
-_LANDED_M = 1e-9  # as planner.executor.deployment.LANDED_M
 ASSEMBLING, QUEUED, ASSIGNED, HOVERING, HOLDING = (int(s) for s in Status)
 
 
@@ -197,8 +196,8 @@ def arrivals(sw: LoopSwarm, count: int, rules: LoopRules) -> None:
     :func:`planner.executor.deployment.arrivals`."""
     for i in range(len(sw.pos)):
         if (sw.status[i] == ASSIGNED
-                and norm([sw.pos[i][c] - sw.target[i][c] for c in range(3)]) <= _LANDED_M
-                and norm(sw.vel[i]) * rules.dt <= _LANDED_M):
+                and norm([sw.pos[i][c] - sw.target[i][c] for c in range(3)]) <= LANDED_M
+                and norm(sw.vel[i]) * rules.dt <= LANDED_M):
             sw.status[i] = HOVERING
             sw.hover_step[i] = count
 
@@ -346,10 +345,10 @@ def run_loop(scenario: Scenario, n: int, rng: np.random.Generator, *, steps: int
         if stop_when_settled and sw.settled():
             done = k
             break
-        if k % _CHUNK == 0:
-            block = rng.random((_CHUNK, n, law.n_uniforms)).tolist()
+        if k % CHUNK == 0:
+            block = rng.random((CHUNK, n, law.n_uniforms)).tolist()
         stall, braked = step(sw, stall, tally, kin, k + 1, law=law, scenario=sc, rules=rules,
-                             tiebreak=tiebreak, uniforms=block[k % _CHUNK],
+                             tiebreak=tiebreak, uniforms=block[k % CHUNK],
                              filtered=filtered)
         brakes += braked
 
