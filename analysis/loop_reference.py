@@ -30,8 +30,8 @@ each naming its counterpart: the law's in :mod:`analysis.loop_law`, the limiter'
 
 Random numbers are drawn from the trial's generator exactly as
 :func:`planner.executor.engine.run` draws them (starts, tie-break vectors, then the law's
-draws :data:`planner.executor.draws.CHUNK` steps at a time), so for the same generator the result equals the engine's to
-rounding (``tests/test_bench.py``: positions to 1e-9 m).
+draws :data:`planner.executor.draws.CHUNK` steps at a time), so for the same generator the
+result equals the engine's to rounding (``tests/test_bench.py``: positions to 1e-9 m).
 
 The same loops, compiled with numba on numpy arrays (each unique pair once per pass), are the
 engine's kernel for this case: :mod:`planner.executor.compiled` (``run(kernel="numba")``).
