@@ -1,6 +1,6 @@
 """Execution of plans against the paper's online heuristic, with the rest-to-rest makespan
 bound (docs/model.md §8): what ``planner.solve --simulate`` and :mod:`analysis.compare`
-report. A plan is flown by :func:`planner.plan.fly_plan` (tracking its CAPT reference)."""
+report. A plan is flown by :func:`planner.plans.fly_plan` (tracking its CAPT reference)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from planner.bounds.makespan import rest_makespan_for
 from planner.executor.engine import run
 from planner.model.rng import trial_rngs
 from planner.layouts.base import Layout
-from planner.plan import fly_plan
+from planner.plans import fly_plan
 from planner.model.scenario import Scenario
 
 __all__ = ["PlanExecution", "execute_plan"]

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 __all__ = ["Scenario", "Plan", "plan", "fly"]
 
-_LAZY = {"Scenario": "planner.model.scenario", "Plan": "planner.plan",
+_LAZY = {"Scenario": "planner.model.scenario", "Plan": "planner.plans",
          "plan": "planner.facade", "fly": "planner.facade"}
 
 

@@ -8,7 +8,7 @@
 
 Each call checks its arguments and raises ``ValueError`` naming the bad one. Everything here
 is a thin layer over the modules that do the work (:func:`planner.layouts.build.build_layout`,
-:func:`planner.plan.make_plan`, :func:`planner.plan.fly_plan`), which stay available for
+:func:`planner.plans.make_plan`, :func:`planner.plans.fly_plan`), which stay available for
 finer control.
 """
 
@@ -49,10 +49,10 @@ def plan(n: int, *, method: str = "compact", scenario: Scenario | str | PathLike
 
     Returns
     -------
-    planner.plan.Plan — save it with ``.save(path)``, reload with ``Plan.load(path)``
+    planner.plans.Plan — save it with ``.save(path)``, reload with ``Plan.load(path)``
     """
     from planner.layouts.build import build_layout
-    from planner.plan import make_plan
+    from planner.plans import make_plan
 
     sc = _scenario(scenario)
     layout = build_layout(sc, method, n, sigma=sigma, seed=seed)
@@ -72,10 +72,10 @@ def fly(plan, *, trials: int = 1, seed: int | None = None, record: bool = False)
     """
     from planner.model import checks
     from planner.model.rng import trial_rngs
-    from planner.plan import Plan, fly_plan
+    from planner.plans import Plan, fly_plan
 
     if not isinstance(plan, Plan):
-        raise ValueError(f"plan must be a Plan (from planner.plan or Plan.load), got "
+        raise ValueError(f"plan must be a Plan (from planner.plans or Plan.load), got "
                          f"{type(plan).__name__}")
     trials = checks.count("trials", trials)
     seed = plan.seed if seed is None else checks.seed("seed", seed)

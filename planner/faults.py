@@ -342,7 +342,7 @@ def _lost_uavs(scenario, layout, rngs, loss, loss_rng) -> tuple[np.ndarray, int]
 def _at_loss(scenario, layout, rngs, lost, t_loss: float, record: bool):
     """The full swarm's flight up to ``t_loss``, and ``(before, survivors, pos, vel)``: the
     survivors' indices and their positions and velocities at the loss."""
-    from planner.plan import fly_plan
+    from planner.plans import fly_plan
 
     if t_loss > 0:
         before, _ = fly_plan(scenario, layout.slots_world, rngs, horizon_s=t_loss,

@@ -1,6 +1,6 @@
 """Planned flight of one layout (docs/model.md §8): each trial's UAVs assigned to the slots
 by minimum sum of squared distances (CAPT) and flown by the executor on the straight-line
-reference of that assignment. :mod:`planner.plan` re-exports both functions.
+reference of that assignment. :mod:`planner.plans` re-exports both functions.
 """
 
 from __future__ import annotations

@@ -22,7 +22,7 @@ RESULT_SOURCES = ("planner", "baselines", "analysis.metrics", "analysis.voronoi"
 
 def source_files(*modules: str) -> dict[str, Path]:
     """The ``.py`` files of the named modules or packages (a package: all of its tree), keyed
-    by their path below the folder that holds the top package (``planner/plan.py``)."""
+    by their path below the folder that holds the top package (``planner/plans.py``)."""
     files: dict[str, Path] = {}
     for name in modules:
         spec = importlib.util.find_spec(name)

@@ -80,7 +80,7 @@ def simulate(scenario, algorithm: str, n: int, trials: int, seed: int, *,
             raise ValueError(f"--algorithm {algorithm.value}: a plan is flown by the tracking "
                              "law (a planned algorithm, the default) or by the hybrid law")
         from planner.model.rng import trial_rngs
-        from planner.plan import fly_plan
+        from planner.plans import fly_plan
 
         result, _ = fly_plan(scenario, slots, trial_rngs(seed, n, trials),
                              law=make_law(algorithm), record=record, horizon_s=horizon_s)
@@ -99,7 +99,7 @@ def start_up(scenario, algorithm: str | None, n: int, *, planned: bool) -> float
     from planner.executor.engine import uses_compiled
 
     if planned:
-        import planner.plan  # noqa: F401
+        import planner.plans  # noqa: F401
     elif uses_compiled(make_law(algorithm or "hybrid"), scenario, n):
         from planner.executor.compiled import warm_up
 
@@ -181,7 +181,7 @@ def _inputs(args):
         return scenario_from(args), args.n or 15, seed, None, args.algorithm, None
     if args.scenario:
         raise ValueError("--plan carries its own scenario: give --plan or --scenario, not both")
-    from planner.plan import Plan
+    from planner.plans import Plan
 
     if args.plan == "":
         raise UsageError("--plan must not be empty")
@@ -299,7 +299,7 @@ def _simulate_loss(args, scenario, n: int, seed: int, algorithm) -> int:
                          f"arrives (t_arrive = {scenario.t_arrive:.2f} s): nothing to re-plan")
     checks.sigma("--sigma", args.sigma, scenario.safety_radius)
     if args.plan is not None:
-        from planner.plan import Plan
+        from planner.plans import Plan
 
         layout = Plan.load(args.plan).layout
     else:

@@ -2,7 +2,7 @@
 bound it, optionally fly it.
 
 For ``n`` UAVs it computes every layout (``grid``, ``hex``, ``compact``, ``capture``), their
-metrics, the bounds no layout or executor can beat (:func:`planner.plan.study_layouts`), and
+metrics, the bounds no layout or executor can beat (:func:`planner.plans.study_layouts`), and
 with ``--simulate`` the execution: the paper's online hybrid heuristic against planned flight
 of each layout. ``--save-plan`` writes one layout as a plan that ``planner.simulate --plan``
 flies. ``--export DIR --origin LAT,LON,ALT`` writes that layout's per-UAV missions
@@ -34,7 +34,7 @@ def _main(args) -> int:
     checked_work(args, sc)
     from planner.layouts.nlp import NlpFailure
     from planner.layouts.search import SearchBudget
-    from planner.plan import study_layouts
+    from planner.plans import study_layouts
 
     budget = SearchBudget(time_cap_s=args.time_cap)
     methods = args.method or list(METHODS)
@@ -78,7 +78,7 @@ def _execute(study, layout, trials: int) -> dict:
     from planner.bounds.makespan import rest_makespan_for
     from planner.executor.engine import run
     from planner.model.rng import trial_rngs
-    from planner.plan import fly_plan
+    from planner.plans import fly_plan
 
     sc, n = study.scenario, study.n
     rngs = trial_rngs(study.seed, n, trials)

@@ -45,7 +45,7 @@ def test_model_and_laws_do_not_import_the_layer_above(path):
                     and not n.startswith("planner.model")}
     if rel.startswith("planner/executor/"):
         assert not {n for n in names if n.startswith(("baselines", "analysis",
-                                                      "planner.plan", "planner.bounds"))}
+                                                      "planner.plans", "planner.bounds"))}
 
 
 def test_no_source_cites_the_private_spec():

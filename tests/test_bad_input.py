@@ -247,7 +247,7 @@ def test_cli_bad_scenario_file_names_the_key(module, text, name, tmp_path, capsy
 @pytest.fixture
 def plan_file(tmp_path):
     from planner.layouts.lattice import hex_layout
-    from planner.plan import make_plan
+    from planner.plans import make_plan
 
     path = tmp_path / "plan.json"
     make_plan(SC, hex_layout(SC, 3), sigma=5.0, seed=0).save(path)
@@ -350,7 +350,7 @@ def test_solve_exits_1_when_no_requested_method_succeeds(monkeypatch, capsys):
 
 def test_failed_method_row_does_not_say_succeeded(monkeypatch):
     from planner.layouts import nlp
-    from planner.plan import study_layouts
+    from planner.plans import study_layouts
 
     def fail(*a, **k):
         raise nlp.NlpFailure("no feasible layout", status="Solve_Succeeded")
@@ -372,7 +372,7 @@ def _run(**kw):
 
 
 def _fly(slots, **kw):
-    from planner.plan import fly_plan
+    from planner.plans import fly_plan
 
     scenario = kw.pop("scenario", SC)
     args = dict(rngs=trial_rngs(0, max(len(np.atleast_2d(slots)), 1), 1), horizon_s=SC.dt)
@@ -387,13 +387,13 @@ def _slots(n=3, spacing=5.0, z=20.0):
 
 def _plan_doc():
     from planner.layouts.lattice import hex_layout
-    from planner.plan import make_plan
+    from planner.plans import make_plan
 
     return make_plan(SC, hex_layout(SC, 3), sigma=5.0, seed=0).to_dict()
 
 
 def _plan_from(mutate):
-    from planner.plan import Plan
+    from planner.plans import Plan
 
     doc = _plan_doc()
     mutate(doc)
@@ -408,7 +408,7 @@ def _api_cases():
     from planner.model import checks
     from planner.model.rng import layout_rng
     from planner.model.scenario import load_scenario
-    from planner.plan import Plan, make_plan, sample_starts, study_layouts
+    from planner.plans import Plan, make_plan, sample_starts, study_layouts
     from planner.resources import check_layout_size, check_run, run_cost
 
     g = np.random.default_rng(0)
@@ -669,7 +669,7 @@ def test_run_accepts_a_slot_set_iff_separated_and_above_ground(slots):
 @_PROP
 @given(slot_sets())
 def test_fly_plan_accepts_a_slot_set_iff_separated_and_above_ground(slots):
-    from planner.plan import fly_plan
+    from planner.plans import fly_plan
 
     ok = _expected_ok(slots)
     n = len(slots)

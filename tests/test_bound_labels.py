@@ -19,7 +19,7 @@ from planner.bounds.makespan import rest_makespan, rest_makespan_for
 from planner.bounds.rest import rest_to_rest_steps
 from planner.layouts.lattice import hex_layout
 from planner.model.scenario import Scenario
-from planner.plan import sample_starts
+from planner.plans import sample_starts
 
 SC = Scenario()
 
@@ -116,7 +116,7 @@ def test_simulation_bound_column_says_how_many_trials_are_capped(monkeypatch, ca
 # ------------------------------------------ the label kept by study_layouts and the plan
 def _saved_plan(tmp_path, argv):
     """Run solve with --save-plan; the JSON bounds and the reloaded plan."""
-    from planner.plan import Plan
+    from planner.plans import Plan
 
     path = tmp_path / "plan.json"
     assert solve.main(argv + ["--json", "-", "--save-plan", str(path)]) == 0
@@ -149,7 +149,7 @@ def test_saved_plan_carries_the_label_computed_by_makespan(capped, monkeypatch, 
 
 
 def test_old_plan_without_the_label_loads_as_unknown(tmp_path, capsys):
-    from planner.plan import Plan
+    from planner.plans import Plan
 
     doc, _ = _saved_plan(tmp_path, ["--n", "4", "--method", "hex"])
     capsys.readouterr()
@@ -170,7 +170,7 @@ def test_old_plan_without_the_label_loads_as_unknown(tmp_path, capsys):
 @pytest.mark.parametrize("exact,method", [(1, "dense"), ("yes", None), (None, "guess"),
                                           (True, "lower bound"), (False, "sparse")])
 def test_bad_plan_label_is_refused_by_name(exact, method, tmp_path, capsys):
-    from planner.plan import Plan
+    from planner.plans import Plan
 
     doc, _ = _saved_plan(tmp_path, ["--n", "4", "--method", "hex"])
     capsys.readouterr()

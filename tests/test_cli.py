@@ -117,7 +117,7 @@ def test_a_max_from_scenario_changes_executor_and_makespan_bound(toml, capsys):
 
 
 def test_saved_plan_reloads_and_flies(tmp_path, capsys):
-    from planner.plan import Plan
+    from planner.plans import Plan
 
     path = tmp_path / "plan.json"
     assert solve.main(["--n", "7", "--method", "hex", "--seed", "4", "--save-plan",
@@ -144,7 +144,7 @@ def test_saved_plan_reloads_and_flies(tmp_path, capsys):
 
 
 def test_bad_plan_files_are_one_line(tmp_path, capsys):
-    from planner.plan import Plan
+    from planner.plans import Plan
 
     path = tmp_path / "plan.json"
     assert solve.main(["--n", "4", "--method", "hex", "--save-plan", str(path)]) == 0

@@ -18,7 +18,7 @@ from planner.executor.engine import run
 from planner.layouts.build import build_layout
 from planner.model.rng import trial_rngs
 from planner.model.scenario import Scenario
-from planner.plan import fly_plan
+from planner.plans import fly_plan
 
 SC = Scenario()
 

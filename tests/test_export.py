@@ -80,7 +80,7 @@ N_SMALL = 6
 @pytest.fixture(scope="module")
 def exported(tmp_path_factory):
     from planner.export.bundle import export_plan, fly_for_export
-    from planner.plan import study_layouts
+    from planner.plans import study_layouts
 
     plan = study_layouts(Scenario(), N_SMALL, ["hex"], sigma=5.0, seed=3).plan("hex")
     origin = parse_origin(ORIGIN_TEXT)

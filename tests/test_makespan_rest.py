@@ -9,7 +9,7 @@ from planner.bounds.makespan import makespan_min_for, rest_makespan, rest_makesp
 from planner.layouts.lattice import hex_layout
 from planner.model.rng import trial_rngs
 from planner.model.scenario import Scenario
-from planner.plan import fly_plan, make_plan
+from planner.plans import fly_plan, make_plan
 
 SC = Scenario()
 DYN = dict(dt=SC.dt, v_max=SC.v_max, a_max=SC.a_max, arrive_tol=SC.arrive_tolerance)

@@ -14,7 +14,7 @@ from planner.executor.state import Status
 from planner.layouts.build import build_layout
 from planner.model.rng import trial_rngs
 from planner.model.scenario import Scenario
-from planner.plan import fly_plan
+from planner.plans import fly_plan
 
 SC = Scenario()
 N = 6

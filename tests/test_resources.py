@@ -14,7 +14,7 @@ from planner import resources
 from planner.executor.engine import run
 from planner.model.rng import trial_rngs
 from planner.model.scenario import Scenario
-from planner.plan import fly_plan
+from planner.plans import fly_plan
 
 SC = Scenario()
 PER_TRIAL = ("start", "final_pos", "final_vel", "status", "slot", "assign_step", "hover_step",

@@ -18,7 +18,7 @@ from planner.bounds.rest import rest_to_rest_steps
 from planner.layouts.lattice import hex_layout
 from planner.model.geometry import enclosing_radius
 from planner.model.scenario import Scenario, load_scenario
-from planner.plan import sample_starts
+from planner.plans import sample_starts
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER_DENSITY = 25 / (100.0 * 100.0 * 50.0)
@@ -429,7 +429,7 @@ def test_lifted_min_equals_brute_force():
 
 def test_auto_stays_dense_below_the_threshold_and_assign_slots_uses_it(monkeypatch):
     import planner.assign.sum_squares as assign
-    from planner.plan import assign_slots
+    from planner.plans import assign_slots
 
     calls = []
     real = assign.min_sum_squares_assignment_multiscale

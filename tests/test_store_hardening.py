@@ -1,5 +1,5 @@
 """The results store cannot be poisoned, runners share an ``--out`` without duplicating work,
-workers end with their parent, and Ctrl-C leaves a clean, resumable store (issue 10, item 3).
+workers end with their parent, and Ctrl-C leaves a clean, resumable store.
 
 Every test compares final results exactly (timing columns aside, which measure the machine)
 against an uninterrupted run; subprocess tests synchronise on files and log lines, never on

@@ -15,7 +15,7 @@ from planner.layouts.build import build_layout
 from planner.layouts.lattice import hex_layout
 from planner.model.rng import trial_rngs
 from planner.model.scenario import Scenario
-from planner.plan import assign_slots, fly_plan
+from planner.plans import assign_slots, fly_plan
 
 SC = Scenario()
 

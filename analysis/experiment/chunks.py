@@ -22,7 +22,7 @@ from planner.executor.engine import RunResult, run
 from planner.model import checks
 from planner.model.rng import trial_rngs
 from planner.model.scenario import Scenario
-from planner.plan import fly_plan
+from planner.plans import fly_plan
 
 __all__ = ["KEY_COLUMNS", "TIMING_COLUMNS", "ChunkRun", "ChunkTask", "simulate_chunk",
            "chunk_rows", "run_chunk"]

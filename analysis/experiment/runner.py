@@ -6,7 +6,7 @@ motion laws in its two-phase deployment, plus two *planned* executions in which 
 given a slot of a layout up front (``hex`` lattice or ``compact`` NLP packing), assigned by
 minimum sum of squared distances and flown by tracking the straight-line CAPT reference of
 that assignment (:class:`planner.executor.tracking.TrackingLaw` behind the safety filter, via
-:func:`planner.plan.fly_plan`). Planned chunks are deterministic for a seed too: the law draws
+:func:`planner.plans.fly_plan`). Planned chunks are deterministic for a seed too: the law draws
 no random numbers and the reference depends only on the starts and the layout.
 
 Randomness follows the one seeding scheme (:func:`planner.model.rng.trial_rngs`): trial ``k``

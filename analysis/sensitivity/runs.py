@@ -36,7 +36,7 @@ def fly(law: str, sc: Scenario, hybrid, cfg: StudyConfig, horizon_s: float):
         return run(sc, cfg.n, rngs, law=hybrid, horizon_s=horizon_s)
     from planner.layouts.base import Method
     from planner.layouts.build import build_layout
-    from planner.plan import fly_plan
+    from planner.plans import fly_plan
 
     layout = build_layout(sc, Method.HEX, cfg.n, seed=cfg.seed)
     return fly_plan(sc, layout.slots_world, rngs, horizon_s=horizon_s, n=cfg.n)[0]

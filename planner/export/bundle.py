@@ -58,10 +58,10 @@ def check_export_dir(path, option: str = "--export") -> Path:
 
 
 def fly_for_export(plan, *, record: bool = True):
-    """Trial 0 of ``plan``'s seed flown by the executor (:func:`planner.plan.fly_plan`):
+    """Trial 0 of ``plan``'s seed flown by the executor (:func:`planner.plans.fly_plan`):
     the flight the missions reproduce. Its starts are the plan's (checked)."""
     from planner.model.rng import trial_rngs
-    from planner.plan import fly_plan
+    from planner.plans import fly_plan
 
     result, _ = fly_plan(plan.scenario, plan.layout.slots_world,
                          trial_rngs(plan.seed, plan.n, 1), record=record)
@@ -76,7 +76,7 @@ def export_plan(plan, origin, directory, *, result=None, waypoint_interval_s: fl
 
     Parameters
     ----------
-    plan : planner.plan.Plan
+    plan : planner.plans.Plan
     origin : planner.export.geo.Origin
     directory : path of the folder (checked by :func:`check_export_dir`)
     result : RunResult, optional — trial 0 of the plan flown with ``record=True``

@@ -1,6 +1,6 @@
 """Per-UAV missions from a plan's time-parametrised reference (docs/model.md §11).
 
-Each UAV of trial 0 of a :class:`~planner.plan.Plan` flies its straight CAPT line
+Each UAV of trial 0 of a :class:`~planner.plans.Plan` flies its straight CAPT line
 (:func:`planner.executor.reference.straight_line_reference`). Its mission is, in order:
 
 1. ``MAV_CMD_NAV_TAKEOFF`` (22) at the UAV's start (it arms on the ground below it, the
@@ -122,14 +122,14 @@ def uav_missions(plan, origin: Origin, *, waypoint_interval_s: float = 1.0) -> l
 
     Parameters
     ----------
-    plan : planner.plan.Plan
+    plan : planner.plans.Plan
     origin : Origin — where the local frame's origin lies
     waypoint_interval_s : float, s — reference time between two waypoints (rounded to a
         whole number of steps, at least one)
     """
     from planner.executor.reference import straight_line_reference
     from planner.model import checks
-    from planner.plan import Plan
+    from planner.plans import Plan
 
     if not isinstance(plan, Plan):
         raise ValueError(f"plan must be a Plan, got {type(plan).__name__}")

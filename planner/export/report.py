@@ -1,7 +1,7 @@
 """Validation report of an exported plan: its flight through the executor, checked step by
 step (docs/model.md §11).
 
-The plan is flown by the executor (:func:`planner.plan.fly_plan`, ``record=True``, trial 0
+The plan is flown by the executor (:func:`planner.plans.fly_plan`, ``record=True``, trial 0
 of its seed: the starts the missions take off to). From the recorded positions alone, this
 module recomputes, over time,
 
