@@ -3,6 +3,8 @@ site_description: Optimisation-centric deployment planner for UAV swarm protecti
 docs_dir: docs
 site_dir: site
 strict: true
+exclude_docs: |
+  results/runs/**/*.md
 theme:
   name: material
   features: [navigation.sections, navigation.top, content.code.copy, search.highlight]

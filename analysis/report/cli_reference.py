@@ -27,7 +27,8 @@ COMMANDS = {
 
 def help_text(module: str) -> str:
     """What ``python -m module --help`` prints, from the module's own parser."""
-    main = importlib.import_module(module).main
+    found = importlib.import_module(module)
+    main = getattr(found, "main", None) or importlib.import_module(f"{module}.cli").main
     out = io.StringIO()
     with contextlib.redirect_stdout(out), contextlib.suppress(SystemExit):
         main(["--help"])
