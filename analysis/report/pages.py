@@ -157,7 +157,10 @@ def bench(folder: Path, prefix: str) -> str:
         ("neighbours", "neighbours", ".1f"), ("usn", "µs per UAV-step per neighbour", ".3f"),
         ("gain_vs_batch1", "gain vs batch 1", ".2f"), ("filter_cost", "filter cost", ".2f")])
     loop = doc.get("loop") or {}
-    text = "# Speed\n\n" + body + "\n\n`*`: simulated for fewer steps and extrapolated.\n"
+    load = ", ".join(f"{x:.1f}" for x in doc.get("load_average") or [])
+    text = ("# Speed\n\nBest of " + str(doc.get("repeat", DASH)) + " runs per case; the "
+            "machine's load average (1, 5, 15 min) when the run started: " + (load or DASH)
+            + ".\n\n" + body + "\n\n`*`: simulated for fewer steps and extrapolated.\n")
     if loop:
         text += (f"\nAgainst the plain-Python loop of the same step (`analysis/loop_reference.py`"
                  f"), measured in the same run: {loop['ratio']:.0f}× per trial at batch "
