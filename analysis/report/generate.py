@@ -90,8 +90,9 @@ def run_setup(runs: Path, *, quick: bool) -> Path:
     job = _timed([py, "-m", "planner.solve", *main], "python -m planner.solve " + " ".join(main))
     commands.append(job)
     sim = ["--n", "15", "--trials", "50"]
-    commands.append(_timed([py, "-m", "planner.simulate", *sim],
-                           "python -m planner.simulate " + " ".join(sim)))
+    for label in (" (the first run on a machine compiles the kernel)", ""):
+        commands.append(_timed([py, "-m", "planner.simulate", *sim],
+                               "python -m planner.simulate " + " ".join(sim) + label))
     dest.mkdir(parents=True, exist_ok=True)
     doc = {"commands": [{k: c[k] for k in ("command", "wall_s")} for c in commands],
            "main_job": {"command": job["command"], "output": job["output"]}}
