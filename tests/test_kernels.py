@@ -277,3 +277,27 @@ def test_importing_the_engine_does_not_import_numba():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_warm_up_loads_the_signature_a_run_uses():
+    """compiled.warm_up calls the kernel on arrays of the types every run passes, so a run
+    after it compiles nothing more (one signature)."""
+    from planner.executor.compiled import hybrid
+
+    compiled.warm_up()
+    run(NEAR, 4, trial_rngs(0, 4, 2), horizon_s=1.0, kernel="numba", record=True)
+    assert len(hybrid.advance.signatures) == 1
+
+
+def test_kernel_cache_key_follows_every_kernel_source():
+    """numba's cache notices a change of the entry's own file only: the digest of every
+    source of the compiled package (and the UAV phases) is a closure variable of the kernel,
+    which numba hashes into its cache key."""
+    from planner.executor.compiled import hybrid
+    from planner.provenance import source_files
+
+    cells = [c.cell_contents for c in hybrid.advance.py_func.__closure__]
+    assert hybrid.SOURCE_DIGEST in cells
+    files = source_files("planner.executor.compiled", "planner.executor.state")
+    for name in ("law", "limiter", "deployment", "tally", "kinematics", "layout"):
+        assert f"planner/executor/compiled/{name}.py" in files

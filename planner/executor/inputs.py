@@ -16,7 +16,8 @@ __all__ = ["checked_inputs", "start_positions", "start_velocities"]
 
 def checked_inputs(scenario, n, rngs, *, slots, grid, record, stop_when_settled,
                     safety_filter, slot_separation=None):
-    """Every argument of :func:`planner.executor.engine.run` checked before any work (``ValueError`` naming it)."""
+    """Every argument of :func:`planner.executor.engine.run` checked before any work
+    (``ValueError`` naming it); returns ``(n, rngs, slots)`` as the run uses them."""
     if not isinstance(scenario, Scenario):
         raise ValueError(f"scenario must be a Scenario, got {type(scenario).__name__}")
     n = checks.count("n", n)

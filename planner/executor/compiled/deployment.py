@@ -43,7 +43,7 @@ def claim(clear2, cands, x, y, z):
 def trigger(trial, new_pos, cands, fp, count, counts):
     """The first assembling UAV of an untriggered trial to reach the plane hovers (at the
     crossing point if it crossed during the step); the rest queue. The earliest crossing
-    wins, then the lowest index (``trigger``)."""
+    wins, then the lowest index (``deployment.trigger``)."""
     pos, status, target, slot = trial.pos, trial.status, trial.target, trial.slot
     t1x, t1y, t1z, nx, ny, nz = fp[T1X], fp[T1Y], fp[T1Z], fp[NX], fp[NY], fp[NZ]
     plane_tol = fp[PLANE_TOL]
@@ -78,7 +78,7 @@ def trigger(trial, new_pos, cands, fp, count, counts):
 @njit(cache=True, error_model="numpy", inline="always")
 def arrivals(status, target, hover_step, new_pos, new_vel, fp, count):
     """An assigned UAV at rest on its slot hovers: within ``LANDED_M`` of it and moving less
-    than that in the step just flown (``arrivals``)."""
+    than that in the step just flown (``deployment.arrivals``)."""
     dt, landed = fp[DT], fp[LANDED]
     for i in range(status.shape[0]):
         if (status[i] == ASSIGNED
@@ -92,7 +92,8 @@ def arrivals(status, target, hover_step, new_pos, new_vel, fp, count):
 @njit(cache=True, error_model="numpy", inline="always")
 def ready_queue(status, target, slot, assign_step, clear2, new_pos, cands, fp, count):
     """One assignment: the head of the queue (queued UAV nearest ``T1``) gets the first safe
-    candidate; with no safe candidate left the queue goes on ``HOLDING`` (``ready_queue``)."""
+    candidate; with no safe candidate left the queue goes on ``HOLDING``
+    (``deployment.ready_queue``)."""
     t1x, t1y, t1z = fp[T1X], fp[T1Y], fp[T1Z]
     n = status.shape[0]
     any_queued = False
@@ -127,7 +128,7 @@ def ready_queue(status, target, slot, assign_step, clear2, new_pos, cands, fp, c
 
 @njit(cache=True, error_model="numpy", inline="always")
 def advance(trial, new_pos, new_vel, cands, fp, count, counts):
-    """The deployment stages in order (``advance``); the trigger only until it fired."""
+    """The deployment stages in order (``deployment.advance``); the trigger only until it fired."""
     status, target = trial.status, trial.target
     if counts[TRIGGER] < 0:
         trigger(trial, new_pos, cands, fp, count, counts)

@@ -16,6 +16,11 @@ Each stage is a function named after its numpy counterpart::
 Same equations in the same order as the numpy code, on direct coordinate differences instead
 of Gram-matrix products, so the two agree to rounding (``tests/test_kernels.py``).
 
+Every stage is inlined into :func:`advance` (``inline="always"``), and so are the helpers of
+:mod:`~planner.executor.compiled.kinematics`: numba's reference-count pruning stops at a call
+it does not inline, and each array passed to a stage is then counted in and out at every
+step. The scalar per-pair helpers take no arrays at all.
+
 Everything the kernel changes is an array argument, changed in place (the records of
 :mod:`planner.executor.compiled.layout`), so :func:`advance` can be called for one step from
 any state (the step-by-step tests) or for a whole horizon (the engine). Only
@@ -100,13 +105,16 @@ def _kernel(digest: str):
             if stop_settled and settled(trial.status, trial.vel):
                 return k
             count = first_count + k
+            # laws.BoundHybrid.desired_velocity
             law.desired_velocity(trial, inputs.tiebreak, inputs.uniforms[k], fp, ip, lw)
+            # limiter.limit_velocity
             tally.counts[BRAKES] += limiter.limit_velocity(trial, lw, fp, ip, mw)
-            move(trial.pos, mw.new_vel, new_pos, fp[DT])
+            move(trial.pos, mw.new_vel, new_pos, fp[DT])  # engine._step: x + v dt
+            # deployment.advance
             deployment.advance(trial, new_pos, mw.new_vel, inputs.cands, fp, count,
                                tally.counts)
-            tally_step(trial.pos, new_pos, trial.dist, fp, tally)
-            audit_step(trial.pos, new_pos, trial.vel, mw.new_vel, fp, tally)
+            tally_step(trial.pos, new_pos, trial.dist, fp, tally)  # safety.tally_step
+            audit_step(trial.pos, new_pos, trial.vel, mw.new_vel, fp, tally)  # audit.audit_step
             commit(trial.pos, trial.vel, new_pos, mw.new_vel)
             if keep:
                 record[k + 1] = trial.pos

@@ -1,7 +1,8 @@
 """Kinematics of the compiled kernel: the scalar helpers of :mod:`planner.executor.limiter` for
 one UAV or one pair (braking length, stop speed, the a_max / v_max clamp, corridors and the
 least distance of two segments), called by the stages of
-:mod:`planner.executor.compiled.law` and :mod:`planner.executor.compiled.limiter`.
+:mod:`planner.executor.compiled.law` and :mod:`planner.executor.compiled.limiter` (inlined
+into them, see :mod:`planner.executor.compiled.hybrid`).
 """
 
 from __future__ import annotations
@@ -14,12 +15,12 @@ __all__ = ["norm", "braking_length", "stop_speed", "clamp", "candidate_corridor"
            "segment_distance", "conflict"]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def norm(x, y, z):
     return math.sqrt(x * x + y * y + z * z)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def braking_length(s, brake, dt):
     """:func:`planner.executor.limiter.braking_length`."""
     q = brake * dt
@@ -27,7 +28,7 @@ def braking_length(s, brake, dt):
     return dt * (m * s - q * m * (m + 1) / 2)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def stop_speed(d, brake, dt):
     """:func:`planner.executor.limiter.stop_speed`."""
     d = max(d, 0.0)
@@ -38,7 +39,7 @@ def stop_speed(d, brake, dt):
     return (d / dt + q * m * (m + 1) / 2) / (m + 1)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def clamp(vx, vy, vz, wx, wy, wz, a_max, v_max, dt):
     """:func:`planner.executor.limiter.clamp_velocity` of ``v`` toward ``w``."""
     dx, dy, dz = wx - vx, wy - vy, wz - vz
@@ -48,7 +49,7 @@ def clamp(vx, vy, vz, wx, wy, wz, a_max, v_max, dt):
     return ox * k, oy * k, oz * k
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def candidate_corridor(c, u, i, a_max, dt):
     """``u[i]`` <- the corridor vector of candidate ``c[i]`` (one step, then braking); returns
     its length (:func:`planner.executor.limiter._candidate_corridor`)."""
@@ -59,7 +60,7 @@ def candidate_corridor(c, u, i, a_max, dt):
     return length
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def segment_distance(p, i, u, q, j, w):
     """Least distance between segments ``p[i] + s u[i]`` and ``q[j] + t w[j]``
     (:func:`planner.executor.limiter.segment_distance_pairs`)."""
@@ -95,7 +96,7 @@ def segment_distance(p, i, u, q, j, w):
     return norm(rx + s * ux - t * wx, ry + s * uy - t * wy, rz + s * uz - t * wz)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def conflict(pos, i, ui, j, u_other, w, need):
     """Corridor ``ui[i]`` comes within ``need`` of ``j``'s chosen corridor ``u_other[j]`` or
     its current one ``w[j]`` (:func:`planner.executor.limiter._pair_conflicts`)."""

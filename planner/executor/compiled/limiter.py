@@ -42,8 +42,8 @@ Candidates = namedtuple("Candidates", "c u f u_len speed accept")
 Filter = namedtuple("Filter", "w w_len reach bad first retry")
 #: The near pairs: pair_i, pair_j (P,) int64; hit_ij, hit_ji (P,) bool.
 NearPairs = namedtuple("NearPairs", "pair_i pair_j hit_ij hit_ji")
-#: The second try: c2, u2, v2, u_other (n, 3).
-SecondTry = namedtuple("SecondTry", "c2 u2 v2 u_other")
+#: The second try: c2, u2, v2, u_other (n, 3); ok2 (n,) bool.
+SecondTry = namedtuple("SecondTry", "c2 u2 v2 u_other ok2")
 #: The limiter's per-step arrays of one trial, and new_vel (n, 3), its result.
 LimitWork = namedtuple("LimitWork", "cand filt near second new_vel")
 
@@ -58,26 +58,27 @@ def limit_work(n):
                   np.zeros(n, np.bool_), np.zeros(n, np.bool_))
     near = NearPairs(np.empty(p, np.int64), np.empty(p, np.int64), np.zeros(p, np.bool_),
                      np.zeros(p, np.bool_))
-    second = SecondTry(np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3)))
+    second = SecondTry(np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3)),
+                       np.zeros(n, np.bool_))
     return LimitWork(cand, filt, near, second, np.empty((n, 3)))
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def arrival_landing(gx, gy, gz, vx, vy, vz, ox, oy, oz, fp):
+def arrival_landing(gx, gy, gz, vx, vy, vz, ox, oy, oz, dt, brake, tol, speed_tol,
+                    land_step):
     """A UAV flying to its own slot ``g`` away (``v`` its desired velocity, ``o`` its
-    velocity): cap ``v`` at the speed it can stop from before the slot, and land (``v`` the
-    step onto it) when close and slow enough; returns ``(land, vx, vy, vz)``
-    (``arrival_guard``, ``landing``)."""
-    dt, arr_brake = fp[DT], fp[ARRIVE_BRAKE]
-    land_step = fp[A_MAX] * dt * (1 + 1e-12)
+    velocity): cap ``v`` at the speed it can stop from before the slot (braking at
+    ``brake``), and land (``v`` the step onto it) when closer than ``tol``, slower than
+    ``speed_tol`` and within ``land_step`` of that step; returns ``(land, vx, vy, vz)``
+    (``limiter.arrival_guard``, ``limiter.landing``)."""
     gd = norm(gx, gy, gz)
-    cap = stop_speed(gd, arr_brake, dt)
+    cap = stop_speed(gd, brake, dt)
     s = norm(vx, vy, vz)
     if s > cap:
         kc = cap / max(s, 1e-300)
         vx, vy, vz = vx * kc, vy * kc, vz * kc
     ux, uy, uz = gx / dt, gy / dt, gz / dt
-    if (gd < fp[ARRIVE_TOL] and norm(ox, oy, oz) <= fp[ARRIVE_SPEED]
+    if (gd < tol and norm(ox, oy, oz) <= speed_tol
             and norm(ux - ox, uy - oy, uz - oz) <= land_step
             and norm(ux, uy, uz) <= land_step):
         return True, ux, uy, uz
@@ -88,8 +89,10 @@ def arrival_landing(gx, gy, gz, vx, vy, vz, ox, oy, oz, fp):
 def candidates(pos, vel, target, v, hov, own, fp, cd):
     """Per UAV: hover hold, arrival guard, landing, the a_max / v_max clamp (``cd.c``), its
     corridor (``cd.u``), the ground check (``cd.accept``) and the in-line brake (``cd.f``)
-    (``limit_velocity``)."""
+    (``limiter.limit_velocity``)."""
     dt, a_max, v_max, z_low = fp[DT], fp[A_MAX], fp[V_MAX], fp[Z_LOW]
+    arr_brake, arr_tol, arr_speed = fp[ARRIVE_BRAKE], fp[ARRIVE_TOL], fp[ARRIVE_SPEED]
+    land_step = a_max * dt * (1 + 1e-12)
     c, u, f, u_len, speed, accept = cd
     for i in range(pos.shape[0]):
         land = False
@@ -98,7 +101,8 @@ def candidates(pos, vel, target, v, hov, own, fp, cd):
         elif own[i]:
             land, v[i, 0], v[i, 1], v[i, 2] = arrival_landing(
                 target[i, 0] - pos[i, 0], target[i, 1] - pos[i, 1], target[i, 2] - pos[i, 2],
-                v[i, 0], v[i, 1], v[i, 2], vel[i, 0], vel[i, 1], vel[i, 2], fp)
+                v[i, 0], v[i, 1], v[i, 2], vel[i, 0], vel[i, 1], vel[i, 2], dt, arr_brake,
+                arr_tol, arr_speed, land_step)
         if land:
             c[i, 0], c[i, 1], c[i, 2] = v[i, 0], v[i, 1], v[i, 2]
         else:
@@ -115,7 +119,8 @@ def candidates(pos, vel, target, v, hov, own, fp, cd):
 @njit(cache=True, error_model="numpy", inline="always")
 def current_corridors(vel, speed, fp, w, w_len, reach, bad):
     """Per UAV: the current corridor (``w``, braking from now) and the reach of any of its
-    corridors this step (``reach``) (``limit_velocity``'s ``w``, ``_near_pairs``)."""
+    corridors this step (``reach``) (``limiter.limit_velocity``'s ``w``,
+    ``limiter._near_pairs``)."""
     dt, a_max, v_max = fp[DT], fp[A_MAX], fp[V_MAX]
     for i in range(vel.shape[0]):
         s = speed[i]
@@ -130,7 +135,7 @@ def current_corridors(vel, speed, fp, w, w_len, reach, bad):
 @njit(cache=True, error_model="numpy", inline="always")
 def near_pairs(pos, dist, u, u_len, fp, w, w_len, reach, bad, near):
     """The near pairs, each unordered pair once, with their conflicts (``near``; ``bad``);
-    returns how many (``_near_pairs``, ``_conflicts``)."""
+    returns how many (``limiter._near_pairs``, ``limiter._conflicts``)."""
     d_safe, need = fp[D_SAFE], fp[NEED]
     # a segment-distance lower bound this far above ``need`` cannot be below it after rounding
     prune = need + 1e-9
@@ -160,7 +165,7 @@ def near_pairs(pos, dist, u, u_len, fp, w, w_len, reach, bad, near):
 @njit(cache=True, error_model="numpy", inline="always")
 def slide(pos, v, near, n_pairs, v2):
     """``v2`` <- ``v`` less each UAV's approach speed toward every neighbour it conflicts
-    with (in ascending neighbour order, as numpy's ``add.at``) (``_slide``)."""
+    with (in ascending neighbour order, as numpy's ``add.at``) (``limiter._slide``)."""
     pair_i, pair_j, hit_ij, hit_ji = near
     for i in range(pos.shape[0]):
         v2[i, 0], v2[i, 1], v2[i, 2] = v[i, 0], v[i, 1], v[i, 2]
@@ -183,9 +188,10 @@ def slide(pos, v, near, n_pairs, v2):
 def slide_retry(pos, vel, v, fp, c, u, ft, near, second, n_pairs):
     """The second try of the UAVs refused: slide, then check against the others' choices
     (accepted: their candidate ``c``, ``u``; refused: their slide or a brake inside ``w``); a
-    UAV whose slide passes takes it (``_slide`` and the second try of ``limit_velocity``)."""
+    UAV whose slide passes takes it (``limiter._slide`` and the second try of
+    ``limiter.limit_velocity``)."""
     dt, a_max, v_max, z_low, need = fp[DT], fp[A_MAX], fp[V_MAX], fp[Z_LOW], fp[NEED]
-    c2, u2, v2, u_other = second
+    c2, u2, v2, u_other, ok2 = second
     w, first, retry = ft.w, ft.first, ft.retry
     pair_i, pair_j = near.pair_i, near.pair_j
     slide(pos, v, near, n_pairs, v2)
@@ -197,7 +203,8 @@ def slide_retry(pos, vel, v, fp, c, u, ft, near, second, n_pairs):
             u_other[i, 0], u_other[i, 1], u_other[i, 2] = u2[i, 0], u2[i, 1], u2[i, 2]
         else:
             u_other[i, 0], u_other[i, 1], u_other[i, 2] = u[i, 0], u[i, 1], u[i, 2]
-    ok2 = retry.copy()
+    for i in range(pos.shape[0]):
+        ok2[i] = retry[i]
     for p in range(n_pairs):
         i, j = pair_i[p], pair_j[p]
         if ok2[i] and conflict(pos, i, u2, j, u_other, w, need):
@@ -214,7 +221,7 @@ def slide_retry(pos, vel, v, fp, c, u, ft, near, second, n_pairs):
 def safety_filter(pos, vel, dist, v, fp, cd, ft, near, second):
     """The certified safety filter on the candidates ``cd``; ``cd.accept`` ends as the UAVs
     that fly their candidate (the others brake in line); returns how many the filter made
-    brake (``limit_velocity``, ``filtered``)."""
+    brake (``limiter.limit_velocity``, ``filtered``)."""
     n = pos.shape[0]
     c, u, f, u_len, speed, accept = cd
     w, w_len, reach, bad, first, retry = ft
@@ -239,7 +246,7 @@ def safety_filter(pos, vel, dist, v, fp, cd, ft, near, second):
 @njit(cache=True, error_model="numpy", inline="always")
 def limit_velocity(trial, lw, fp, ip, mw):
     """``mw.new_vel`` <- the velocity of the next step from the law's ``lw.v``; returns how
-    many UAVs the safety filter made brake (``limit_velocity``)."""
+    many UAVs the safety filter made brake (``limiter.limit_velocity``)."""
     pos, vel, v, cd = trial.pos, trial.vel, lw.v, mw.cand
     n = pos.shape[0]
     candidates(pos, vel, trial.target, v, lw.fields.hov, lw.fields.own, fp, cd)
