@@ -26,6 +26,7 @@ from functools import cached_property
 import numpy as np
 
 from planner.model import checks
+from planner.model.vehicle import VehicleProfile, point_mass
 
 __all__ = ["Scenario", "load_scenario"]
 
@@ -64,6 +65,7 @@ class Scenario:
     arrive_speed_tolerance: float = 0.5  # [m/s] capture speed: only a UAV this slow lands (docs/model.md §4)
     ground_clearance: float = 0.0  # [m] lowest altitude a UAV may fly at; below it is a contact
     start_separation: float | None = None  # [m] least distance of sampled starts; None: d_safe
+    vehicle: VehicleProfile | None = None  # limits; None: the point mass of v_max, a_max
 
     def __post_init__(self) -> None:
         for name in _VECTORS:
@@ -137,6 +139,12 @@ class Scenario:
                 f"min_altitude {self.min_altitude:g} m is unreachable: {where} (T1 at z = "
                 f"{t1z:.6g} m), farther than intercept_distance = {self.intercept_distance:g} m; "
                 f"the highest min_altitude for this track is {highest:.6g} m")
+
+    @cached_property
+    def profile(self) -> VehicleProfile:
+        """The vehicle's limits: ``vehicle``, or the isotropic point mass of ``v_max`` and
+        ``a_max`` when none is given."""
+        return point_mass(self.v_max, self.a_max) if self.vehicle is None else self.vehicle
 
     # ----------------------------------------------------------------- geometry
     @cached_property
