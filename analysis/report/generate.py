@@ -65,10 +65,11 @@ def run_study(spec: StudySpec, runs: Path, *, quick: bool) -> Path:
     return dest
 
 
-def _timed(command: list[str], shown: str, *, shell: bool = False) -> dict:
+def _timed(command: list[str], shown: str, *, shell: bool = False, env: dict | None = None
+           ) -> dict:
     t0 = time.perf_counter()
     done = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, check=True,
-                          shell=shell, env={**os.environ, "PYTHONPATH": str(ROOT)})
+                          shell=shell, env={**os.environ, "PYTHONPATH": str(ROOT), **(env or {})})
     return {"command": shown, "wall_s": time.perf_counter() - t0, "output": done.stdout}
 
 
@@ -78,7 +79,7 @@ def run_setup(runs: Path, *, quick: bool) -> Path:
     dest = Path(runs) / "setup"
     py = sys.executable
     main = ["--n", "5", "--method", "hex"] if quick else ["--n", "20"]
-    commands = []
+    commands, load = [], list(os.getloadavg())
     if not quick:
         with tempfile.TemporaryDirectory(prefix="report-venv-") as venv:
             pip = f"{venv}/bin/pip install -q"
@@ -90,11 +91,15 @@ def run_setup(runs: Path, *, quick: bool) -> Path:
     job = _timed([py, "-m", "planner.solve", *main], "python -m planner.solve " + " ".join(main))
     commands.append(job)
     sim = ["--n", "15", "--trials", "50"]
-    for label in (" (the first run on a machine compiles the kernel)", ""):
-        commands.append(_timed([py, "-m", "planner.simulate", *sim],
-                               "python -m planner.simulate " + " ".join(sim) + label))
+    # an empty kernel cache of its own, so the first run compiles whatever ran before
+    with tempfile.TemporaryDirectory(prefix="report-numba-") as cache:
+        for label in (" (the first run on a machine compiles the kernel)", ""):
+            commands.append(_timed([py, "-m", "planner.simulate", *sim],
+                                   "python -m planner.simulate " + " ".join(sim) + label,
+                                   env={"NUMBA_CACHE_DIR": cache}))
     dest.mkdir(parents=True, exist_ok=True)
-    doc = {"commands": [{k: c[k] for k in ("command", "wall_s")} for c in commands],
+    doc = {"load_average": load,
+           "commands": [{k: c[k] for k in ("command", "wall_s")} for c in commands],
            "main_job": {"command": job["command"], "output": job["output"]}}
     (dest / "setup.json").write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
     write_stamp(dest, current_stamp("python -m analysis.report --run setup"

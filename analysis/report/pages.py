@@ -173,6 +173,8 @@ def setup(folder: Path, prefix: str) -> str:
     doc = _json(folder / "setup.json")
     body = table(doc["commands"], [("command", "command", lambda c: f"`{c}`"),
                                    ("wall_s", "wall time (s)", ".1f")])
-    return ("# Start-up and set-up\n\nWall time of whole commands, each in a fresh process.\n\n"
-            + body + "\n\nWhat `" + doc["main_job"]["command"] + "` printed:\n\n```text\n"
+    load = ", ".join(f"{x:.1f}" for x in doc.get("load_average") or [])
+    return ("# Start-up and set-up\n\nWall time of whole commands, each in a fresh process "
+            "(the machine's load average (1, 5, 15 min) when the run started: "
+            + (load or DASH) + ").\n\n" + body + "\n\nWhat `" + doc["main_job"]["command"] + "` printed:\n\n```text\n"
             + doc["main_job"]["output"].rstrip() + "\n```\n")
