@@ -26,7 +26,8 @@ from functools import cached_property
 import numpy as np
 
 from planner.model import checks
-from planner.model.vehicle import VehicleProfile, point_mass
+from planner.model.vehicle import (VehicleProfile, point_mass, profile_from_dict,
+                                   scalar_bounds)
 
 __all__ = ["Scenario", "load_scenario"]
 
@@ -44,6 +45,12 @@ class Scenario:
 
     Defaults are the paper's experiment (docs/model.md §7) plus the interpretations of docs/model.md §3–§6.
     Every field is validated on construction; a bad value raises ``ValueError`` naming it.
+
+    ``vehicle`` is the one source of the kinematic limits (:attr:`profile`); without one the
+    point mass of ``v_max``, ``a_max`` flies. With one, ``v_max`` and ``a_max`` at their
+    defaults become its ``speed_bound`` and ``accel_bound`` (bounds of ``|v|``, ``|dv|/dt``,
+    so code reading the scalars stays conservative), other values are refused unless equal
+    to them (:func:`~planner.model.vehicle.scalar_bounds`, docs/model.md §3.6).
     """
 
     p_start: tuple[float, float, float] = (1600.0, 600.0, 100.0)  # [m] threat start, §3.1.1
@@ -116,6 +123,16 @@ class Scenario:
             raise ValueError("start_low must be <= start_high component-wise")
         if self.collide_distance > self.safe_distance:
             raise ValueError("collide_distance must be <= safe_distance")
+        self._check_vehicle()
+
+    def _check_vehicle(self) -> None:
+        """``vehicle`` a profile or ``None``; with a profile, ``v_max`` and ``a_max`` its
+        bounds (:func:`~planner.model.vehicle.scalar_bounds`)."""
+        if self.vehicle is not None:
+            v, a = scalar_bounds(self.vehicle, self.v_max, self.a_max,
+                                 defaults=(_DEFAULTS["v_max"], _DEFAULTS["a_max"]))
+            object.__setattr__(self, "v_max", v)
+            object.__setattr__(self, "a_max", a)
 
     def _check_min_altitude(self, length: float) -> None:
         """``min_altitude`` must be reachable near ``T1`` on the intercept plane.
@@ -256,15 +273,20 @@ class Scenario:
         return kept
 
     def to_dict(self) -> dict:
-        """JSON-ready fields plus the derived geometry."""
-        d = asdict(self)
+        """JSON-ready fields plus the derived geometry (no ``vehicle`` key without one, so a
+        default scenario's JSON is what it was before vehicle profiles)."""
+        d = self.fields_dict()
         d.update(t1=self.t1.tolist(), normal=self.normal.tolist(), u_x=self.u_x.tolist(),
                  u_y=self.u_y.tolist(), t_arrive=self.t_arrive, arrive_steps=self.arrive_steps)
         return d
 
     def fields_dict(self) -> dict:
-        """The fields alone (what a scenario file holds), JSON-ready."""
-        return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
+        """The fields alone (what a scenario file holds), JSON-ready; ``vehicle`` as a nested
+        dict, omitted when ``None``."""
+        d = {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
+        if self.vehicle is None:
+            del d["vehicle"]
+        return d
 
     @classmethod
     def from_dict(cls, d: dict, *, source: str = "scenario") -> "Scenario":
@@ -275,8 +297,11 @@ class Scenario:
         if unknown:
             raise ValueError(f"{source}: unknown scenario key {unknown[0]!r} "
                              f"(keys are the Scenario fields: {', '.join(sorted(names))})")
+        fields = {k: v for k, v in d.items() if k in names}
+        if fields.get("vehicle") is not None:
+            fields["vehicle"] = profile_from_dict(fields["vehicle"], source=f"{source} [vehicle]")
         try:
-            return cls(**{k: v for k, v in d.items() if k in names})
+            return cls(**fields)
         except ValueError as exc:
             raise ValueError(f"{source}: {exc}") from None
 
@@ -303,10 +328,13 @@ class Scenario:
                float(lo[2]))
         high = (float(centre[0] + 0.5 * edge[0]), float(centre[1] + 0.5 * edge[1]),
                 float(lo[2] + edge[2]))
-        return dataclasses.replace(base, start_low=low, start_high=high, **changes)
+        return base.replace(start_low=low, start_high=high, **changes)
 
     def replace(self, **changes) -> "Scenario":
-        """A copy with ``changes`` (validated like the constructor)."""
+        """A copy with ``changes`` (validated like the constructor). A new ``vehicle``
+        derives ``v_max`` and ``a_max`` again unless ``changes`` give them."""
+        if "vehicle" in changes and self.vehicle is not None:
+            changes = {"v_max": _DEFAULTS["v_max"], "a_max": _DEFAULTS["a_max"], **changes}
         return dataclasses.replace(self, **changes)
 
 
@@ -314,6 +342,8 @@ class Scenario:
 _DT_MAX = 1.0
 
 _FIELDS = tuple(f.name for f in dataclasses.fields(Scenario))
+#: Field defaults (``v_max`` and ``a_max`` at theirs are derived from a vehicle).
+_DEFAULTS = {f.name: f.default for f in dataclasses.fields(Scenario)}
 _dataclass_init = Scenario.__init__
 
 
@@ -342,8 +372,9 @@ _DERIVED = frozenset({"t1", "normal", "u_x", "u_y", "t_arrive", "arrive_steps"})
 
 def load_scenario(path) -> Scenario:
     """A :class:`Scenario` from a TOML file whose keys are ``Scenario`` field names (a
-    ``[scenario]`` table or top-level keys), or from the JSON of a saved plan or result
-    that holds a ``"scenario"`` object.
+    ``[scenario]`` table or top-level keys; the vehicle as a ``[vehicle]`` table, see
+    :func:`~planner.model.vehicle.profile_from_dict`), or from the JSON of a saved plan or
+    result that holds a ``"scenario"`` object.
 
     Raises
     ------
@@ -351,25 +382,17 @@ def load_scenario(path) -> Scenario:
         Unreadable file, bad syntax, an unknown key or a bad value; the message names the
         file and the key.
     """
-    import json
-    import tomllib
-    from pathlib import Path
+    from planner.model.files import read_document
 
-    path = Path(path)
-    try:
-        text = path.read_bytes()
-    except OSError as exc:
-        raise ValueError(f"cannot read scenario file {str(path)!r}: {exc.strerror}") from None
-    try:
-        if path.suffix == ".json":
-            doc = json.loads(text)
-            doc = doc.get("scenario", doc) if isinstance(doc, dict) else doc
-        else:
-            doc = tomllib.loads(text.decode("utf-8"))
-            if set(doc) == {"scenario"} and isinstance(doc["scenario"], dict):
-                doc = doc["scenario"]
-    except (ValueError, UnicodeDecodeError) as exc:
-        raise ValueError(f"{path}: not a valid scenario file ({exc})") from None
+    path, doc = read_document(path, "scenario file")
+    if path.suffix == ".json":
+        doc = doc.get("scenario", doc) if isinstance(doc, dict) else doc
+    elif isinstance(doc, dict) and isinstance(doc.get("scenario"), dict) \
+            and set(doc) <= {"scenario", "vehicle"}:
+        if "vehicle" in doc and "vehicle" in doc["scenario"]:
+            raise ValueError(f"{path}: the vehicle is given twice ([vehicle] and "
+                             "[scenario.vehicle])")
+        doc = {**doc["scenario"], **({"vehicle": doc["vehicle"]} if "vehicle" in doc else {})}
     if not isinstance(doc, dict):
         raise ValueError(f"{path}: a scenario file holds key = value pairs")
     return Scenario.from_dict(doc, source=str(path))
