@@ -22,7 +22,7 @@ from typing import Callable
 
 __all__ = ["UsageError", "Parser", "HelpFormatter", "run_main", "positive_int", "nonnegative_int",
            "positive_float", "nonnegative_float", "add_scenario_option", "add_force_option",
-           "scenario_from", "output_path", "emit"]
+           "add_vehicle_option", "vehicle_arg", "scenario_from", "output_path", "emit"]
 
 
 class UsageError(Exception):
@@ -164,9 +164,31 @@ def add_scenario_option(parser: argparse.ArgumentParser) -> None:
              "JSON result or plan that holds a 'scenario' object")
 
 
+def add_vehicle_option(parser: argparse.ArgumentParser) -> None:
+    """``--vehicle NAME|FILE.toml``: the vehicle profile the scenario flies under."""
+    from planner.model.vehicle import BUILTIN
+
+    parser.add_argument(
+        "--vehicle", metavar="NAME|FILE.toml", type=vehicle_arg, default=None,
+        help=f"the vehicle's limits: a built-in profile ({', '.join(BUILTIN)}: the "
+             "autopilots' defaults, docs/model.md §3.6) or a TOML file with a [vehicle] "
+             "table; it goes into the scenario (and so into saved plans and results). "
+             "Default: the scenario's, the paper's point mass of v_max, a_max")
+
+
+def vehicle_arg(text: str):
+    """argparse type of ``--vehicle``: :func:`planner.model.vehicle.vehicle_profile`."""
+    from planner.model.vehicle import vehicle_profile
+
+    try:
+        return vehicle_profile(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(" ".join(str(exc).split())) from None
+
+
 def scenario_from(args: argparse.Namespace, **overrides):
-    """The scenario of ``args.scenario`` (the paper's if none), with ``overrides`` applied
-    (``None`` values are skipped)."""
+    """The scenario of ``args.scenario`` (the paper's if none), under ``args.vehicle`` when
+    given, with ``overrides`` applied (``None`` values are skipped)."""
     from planner.model.scenario import Scenario, load_scenario
 
     path = getattr(args, "scenario", None)
@@ -176,6 +198,11 @@ def scenario_from(args: argparse.Namespace, **overrides):
         sc = load_scenario(path) if path else Scenario()
     except ValueError as exc:
         raise UsageError(f"--scenario: {exc}") from None
+    if getattr(args, "vehicle", None) is not None:
+        try:
+            sc = sc.replace(vehicle=args.vehicle)
+        except ValueError as exc:
+            raise UsageError(f"--vehicle: {exc}") from None
     changes = {k: v for k, v in overrides.items() if v is not None}
     if not changes:
         return sc

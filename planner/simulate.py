@@ -15,9 +15,9 @@ from __future__ import annotations
 import sys
 import time
 
-from planner.cli import (Parser, UsageError, add_force_option, add_scenario_option, emit,
-                         nonnegative_int, output_path, positive_float, positive_int, run_main,
-                         scenario_from)
+from planner.cli import (Parser, UsageError, add_force_option, add_scenario_option,
+                         add_vehicle_option, emit, nonnegative_int, output_path, positive_float,
+                         positive_int, run_main, scenario_from)
 
 __all__ = ["main", "simulate", "start_up", "format_table", "save_trajectory",
            "TRAJECTORY_KEYS"]
@@ -145,6 +145,7 @@ def _parser() -> Parser:
                         "tracking law on its CAPT reference, or with 'hybrid' by the hybrid "
                         "law)")
     add_scenario_option(p)
+    add_vehicle_option(p)
     p.add_argument("--plan", metavar="PLAN.json", default=None,
                    help="fly a plan saved by planner.solve --save-plan (its scenario, slots "
                         "and seed)")
@@ -181,6 +182,9 @@ def _inputs(args):
         return scenario_from(args), args.n or 15, seed, None, args.algorithm, None
     if args.scenario:
         raise ValueError("--plan carries its own scenario: give --plan or --scenario, not both")
+    if args.vehicle is not None:
+        raise ValueError("--plan carries its own scenario and vehicle: give --plan or "
+                         "--vehicle, not both")
     from planner.plans import Plan
 
     if args.plan == "":

@@ -7,8 +7,8 @@ from __future__ import annotations
 import re
 
 from planner.cli import (Parser, UsageError, add_force_option, add_scenario_option,
-                         nonnegative_float, nonnegative_int, output_path, positive_float,
-                         positive_int)
+                         add_vehicle_option, nonnegative_float, nonnegative_int, output_path,
+                         positive_float, positive_int)
 
 __all__ = ["METHODS", "build_parser", "origin_arg", "negative_origin", "checked_outputs",
            "checked_work"]
@@ -37,6 +37,7 @@ def build_parser() -> Parser:
     p.add_argument("--seed", type=nonnegative_int, default=0,
                    help="root seed of the layout search and of the simulated trials")
     add_scenario_option(p)
+    add_vehicle_option(p)
     p.add_argument("--time-cap", type=positive_float, default=None, metavar="S",
                    help="opt-in wall-clock cap [s] per NLP search; with it, results may "
                         "depend on the machine's speed (default: none, the search stops "
