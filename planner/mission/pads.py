@@ -1,0 +1,214 @@
+"""Launch sites: the ground pads a mission takes off from and lands on (docs/model.md §12).
+
+``--launch grid[:SPACING]`` lays ``n`` pads on a square grid of ``SPACING`` metres (default
+:data:`DEFAULT_SPACING_M` = 3 m) on the ground ``z = 0``, centred below the scenario's start
+box (where the paper's mid-air starts are drawn); ``--launch FILE.csv`` reads them from a
+file with a header row naming its columns:
+
+- ``x,y`` (optionally ``z``): local coordinates [m] (x east, y north, z up);
+- ``lat,lon`` (optionally ``alt``): WGS-84 degrees (``alt`` [m] in the datum of ``--origin``),
+  converted to the local frame with :func:`planner.export.geo.geodetic_to_enu`, so they need
+  ``--origin``.
+
+Refused, with one line naming the first offending pad: a NaN or non-numeric value, a pad off
+the ground (``|z| >`` :data:`GROUND_TOLERANCE_M`), two pads closer than the spacing (for a
+file: :data:`DEFAULT_SPACING_M`, or ``d_safe`` if larger), fewer pads than UAVs. A grid
+spacing below ``d_safe`` is refused too. A file with more pads than UAVs gives its first
+``n`` rows. Accepted pads are put on the ground exactly (``z = 0``).
+
+Why the spacing matters: UAVs take off and land vertically, so two UAVs over pads ``s``
+apart stay ``>= s`` apart however their climbs are timed (the 3-D distance is at least the
+horizontal one, which a vertical motion leaves unchanged); ``s >= d_safe`` is what makes
+every climb and descent safe (docs/model.md §12).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner.model import checks
+
+__all__ = ["LaunchSpec", "parse_launch", "grid_pads", "read_pads_csv", "check_pads",
+           "launch_pads", "pad_layers", "DEFAULT_SPACING_M", "GROUND_TOLERANCE_M"]
+
+#: [m] default pad spacing of ``--launch grid`` and the least spacing of a pad file
+DEFAULT_SPACING_M = 3.0
+#: [m] a pad this far above or below the ground z = 0 is off the ground
+GROUND_TOLERANCE_M = 0.05
+
+
+@dataclass(frozen=True)
+class LaunchSpec:
+    """A parsed ``--launch`` value: ``kind`` ``"grid"`` (with ``spacing``) or ``"file"``
+    (with ``path``)."""
+
+    kind: str
+    spacing: float = DEFAULT_SPACING_M
+    path: str | None = None
+
+    @property
+    def label(self) -> str:
+        return f"grid:{self.spacing:g}" if self.kind == "grid" else str(self.path)
+
+
+def parse_launch(text: str) -> LaunchSpec:
+    """``grid``, ``grid:SPACING`` or ``FILE.csv`` -> :class:`LaunchSpec` (``ValueError``
+    naming ``--launch`` otherwise)."""
+    if not isinstance(text, str) or not text.strip():
+        raise ValueError(f"--launch must be grid[:SPACING] or FILE.csv, got {text!r}")
+    text = text.strip()
+    if text == "grid" or text.startswith("grid:"):
+        if text == "grid":
+            return LaunchSpec("grid")
+        raw = text[5:]
+        try:
+            spacing = float(raw)
+        except ValueError:
+            raise ValueError(f"--launch grid:SPACING needs a number of metres, got "
+                             f"{raw!r}") from None
+        if not math.isfinite(spacing) or spacing <= 0:
+            raise ValueError(f"--launch grid:SPACING must be a finite spacing > 0 m, got "
+                             f"{raw!r}")
+        return LaunchSpec("grid", spacing=spacing)
+    if not text.lower().endswith(".csv"):
+        raise ValueError(f"--launch must be grid[:SPACING] or a .csv file of pads, got "
+                         f"{text!r}")
+    return LaunchSpec("file", path=text)
+
+
+def grid_pads(scenario, n: int, spacing: float = DEFAULT_SPACING_M) -> np.ndarray:
+    """``(n, 3)`` pads on the ground: the first ``n`` points, row by row, of a grid of
+    ``ceil(sqrt(n))`` columns at ``spacing`` [m], centred below the start box's centre."""
+    n = checks.count("n", n)
+    spacing = checks.positive("--launch grid spacing", spacing)
+    if spacing < scenario.safe_distance:
+        raise ValueError(f"--launch grid:{spacing:g}: pads closer than d_safe = "
+                         f"{scenario.safe_distance:g} m could not climb side by side safely")
+    cols = math.ceil(math.sqrt(n))
+    rows = math.ceil(n / cols)
+    k = np.arange(n)
+    centre = 0.5 * (np.asarray(scenario.start_low) + np.asarray(scenario.start_high))
+    x = centre[0] + spacing * (k % cols - 0.5 * (cols - 1))
+    y = centre[1] + spacing * (k // cols - 0.5 * (rows - 1))
+    return np.stack([x, y, np.zeros(n)], axis=1)
+
+
+def _rows(path: str) -> tuple[list[str], list[list[str]]]:
+    try:
+        with open(path, newline="", encoding="utf-8") as fh:
+            rows = [r for r in csv.reader(fh) if r and any(c.strip() for c in r)]
+    except OSError as exc:
+        raise ValueError(f"--launch: cannot read {path!r}: {exc.strerror}") from None
+    except (UnicodeDecodeError, csv.Error) as exc:
+        raise ValueError(f"--launch: {path!r} is not a readable CSV file ({exc})") from None
+    if not rows:
+        raise ValueError(f"--launch: {path!r} is empty (a header x,y or lat,lon, then one "
+                         "pad a row)")
+    return [c.strip().lower() for c in rows[0]], rows[1:]
+
+
+def _column_set(header: list[str], path: str) -> tuple[str, tuple[int, ...]]:
+    for kind, names in (("local", ("x", "y", "z")), ("geodetic", ("lat", "lon", "alt"))):
+        if names[0] in header and names[1] in header:
+            idx = tuple(header.index(c) for c in names if c in header)
+            return kind, idx
+    raise ValueError(f"--launch: {path!r} needs a header row naming x,y[,z] or "
+                     f"lat,lon[,alt] columns, got {','.join(header)!r}")
+
+
+def read_pads_csv(path: str, origin=None) -> np.ndarray:
+    """The pads of a CSV file ``(m, 3)`` [m] in the local frame, in file order (module
+    docstring); ``origin`` (:class:`planner.export.geo.Origin`) for ``lat,lon`` files."""
+    header, rows = _rows(path)
+    kind, idx = _column_set(header, path)
+    if kind == "geodetic" and origin is None:
+        raise ValueError(f"--launch: {path!r} gives pads as lat,lon: place them with "
+                         "--origin LAT,LON,ALT")
+    values = np.zeros((len(rows), 3))
+    if kind == "geodetic":
+        values[:, 2] = origin.alt
+    for r, row in enumerate(rows):
+        for c, col in enumerate(idx):
+            text = row[col].strip() if col < len(row) else ""
+            try:
+                v = float(text)
+            except ValueError:
+                v = math.nan
+            if not math.isfinite(v):
+                raise ValueError(f"--launch: {path!r} row {r + 2}: {header[col]} must be a "
+                                 f"finite number, got {text!r}")
+            values[r, c] = v
+    if kind == "geodetic":
+        from planner.export.geo import geodetic_to_enu
+
+        if np.any(np.abs(values[:, 0]) > 90) or np.any(np.abs(values[:, 1]) > 180):
+            raise ValueError(f"--launch: {path!r}: a latitude is outside [-90, 90] or a "
+                             "longitude outside [-180, 180] deg")
+        values = geodetic_to_enu(origin, values)
+    return values
+
+
+def check_pads(pads, n: int, spacing: float, *, source: str = "--launch") -> np.ndarray:
+    """``pads`` ``(m, 3)`` checked for ``n`` UAVs at least ``spacing`` apart (module
+    docstring); returns the first ``n`` on the ground (``z = 0`` exactly)."""
+    from scipy.spatial import cKDTree
+
+    n = checks.count("n", n)
+    p = checks.finite_array(f"{source} pads", pads, (3,))
+    if p.ndim != 2:
+        raise ValueError(f"{source}: pads must be an (m, 3) array, got shape {p.shape}")
+    if len(p) < n:
+        raise ValueError(f"{source}: {len(p)} pads for n = {n} UAVs (one pad per UAV)")
+    p = p[:n].copy()
+    off = np.flatnonzero(np.abs(p[:, 2]) > GROUND_TOLERANCE_M)
+    if len(off):
+        k = int(off[0])
+        raise ValueError(f"{source}: pad {k} is off the ground (z = {p[k, 2]:.6g} m; a pad "
+                         f"lies within {GROUND_TOLERANCE_M:g} m of z = 0)")
+    p[:, 2] = 0.0
+    limit = spacing * (1 - 1e-9)
+    pairs = cKDTree(p[:, :2]).query_pairs(limit, output_type="ndarray") if n > 1 else []
+    if len(pairs):
+        d = np.linalg.norm(p[pairs[:, 0]] - p[pairs[:, 1]], axis=1)
+        k = int(np.argmin(d))
+        i, j = sorted(int(x) for x in pairs[k])
+        raise ValueError(f"{source}: pads {i} and {j} are {d[k]:.6g} m apart, closer than "
+                         f"the spacing {spacing:g} m")
+    return p
+
+
+def launch_pads(spec: LaunchSpec, scenario, n: int, origin=None) -> tuple[np.ndarray, float]:
+    """``(pads (n, 3), spacing)`` of a :class:`LaunchSpec` for ``n`` UAVs, checked."""
+    if scenario.ground_clearance > 0:
+        raise ValueError(f"--launch: UAVs start and land on the ground, but the scenario's "
+                         f"ground_clearance is {scenario.ground_clearance:g} m (must be 0)")
+    if spec.kind == "grid":
+        return check_pads(grid_pads(scenario, n, spec.spacing), n, spec.spacing), spec.spacing
+    spacing = max(DEFAULT_SPACING_M, scenario.safe_distance)
+    return check_pads(read_pads_csv(spec.path, origin), n, spacing,
+                      source=f"--launch {spec.path}"), spacing
+
+
+def pad_layers(pads, radius: float) -> np.ndarray:
+    """``(n,)`` int: a layer per pad such that two pads closer than ``radius`` (horizontally)
+    are in different layers (greedy colouring in pad order; on a square grid of spacing
+    ``s`` with ``s < radius <= s sqrt 2`` the chequerboard, two layers)."""
+    from scipy.spatial import cKDTree
+
+    p = np.asarray(pads, dtype=float)[:, :2]
+    n = len(p)
+    layer = np.zeros(n, dtype=np.int64)
+    if n < 2:
+        return layer
+    pairs = cKDTree(p).query_pairs(radius * (1 - 1e-9), output_type="ndarray")
+    neighbours = [[] for _ in range(n)]
+    for i, j in pairs.tolist():  # planning time, once per mission: not a flight step
+        neighbours[max(i, j)].append(min(i, j))
+    for i in range(n):
+        taken = {int(layer[j]) for j in neighbours[i]}
+        layer[i] = next(c for c in range(len(taken) + 1) if c not in taken)
+    return layer
