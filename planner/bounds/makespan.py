@@ -38,6 +38,7 @@ __all__ = [
     "makespan_min_for",
     "rest_makespan",
     "rest_makespan_for",
+    "rest_makespan_profile",
     "rest_makespan_path",
     "SPARSE_MAX_WORK",
 ]
@@ -333,7 +334,55 @@ def _sparse_rest_makespan(p: np.ndarray, q: np.ndarray, cost, dt: float,
 def rest_makespan_for(scenario, starts, slots, *, method: str = "auto",
                       max_work: int | None = SPARSE_MAX_WORK) -> MakespanBound:
     """:func:`rest_makespan` with the limits of a :class:`planner.model.scenario.Scenario`
-    (``dt``, ``v_max``, ``a_max``, ``arrive_tolerance``)."""
+    (``dt``, ``v_max``, ``a_max``, ``arrive_tolerance``); under a per-axis
+    ``scenario.profile``, :func:`rest_makespan_profile`."""
+    if not scenario.profile.isotropic:
+        return rest_makespan_profile(starts, slots, dt=scenario.dt, profile=scenario.profile,
+                                     arrive_tol=scenario.arrive_tolerance, method=method,
+                                     max_work=max_work)
     return rest_makespan(starts, slots, dt=scenario.dt, v_max=scenario.v_max,
                          a_max=scenario.a_max, arrive_tol=scenario.arrive_tolerance,
                          method=method, max_work=max_work)
+
+
+def rest_makespan_profile(starts, slots, *, dt: float, profile, arrive_tol: float,
+                          method: str = "auto",
+                          max_work: int | None = SPARSE_MAX_WORK) -> MakespanBound:
+    """:func:`rest_makespan` under a :class:`planner.model.vehicle.VehicleProfile`.
+
+    Isotropic: :func:`rest_makespan` of ``v_xy``, ``a_xy`` (the same numbers). Per-axis, the
+    pair cost is :func:`planner.bounds.per_axis.rest_to_rest_steps_profile` (the larger of
+    the horizontal and the vertical group's rest-to-rest steps, each a lower bound), and the
+    proof of :func:`rest_makespan` carries over: any run that fills the barrier realises an
+    assignment and no UAV is at rest on its slot before its own pair minimum. The dense path
+    is the exact bottleneck of that matrix. The pair cost is not a function of the distance,
+    so the sparse path's k-d tree search does not apply; above
+    :data:`planner.assign.DENSE_MAX_PAIRS` pairs the value is the bottleneck of the isotropic
+    relaxation ``|v| <= profile.speed_bound``, ``|dv| <= profile.accel_bound dt`` (every
+    per-axis run obeys it), labelled ``exact=False``, ``method="isotropic relaxation"``,
+    ``assignment=None``, ``times_s`` each UAV's relaxed time to its nearest slot.
+    """
+    from planner.bounds.per_axis import rest_steps_matrix_profile
+
+    if profile.isotropic:
+        return rest_makespan(starts, slots, dt=dt, v_max=profile.v_xy, a_max=profile.a_xy,
+                             arrive_tol=arrive_tol, method=method, max_work=max_work)
+    check_dynamics(dt, profile.v_xy, profile.a_xy, arrive_tol)
+    p = _points("starts", starts)
+    q = _points("slots", slots, rows=p.shape[0])
+    _check_max_work(max_work)
+    if rest_makespan_path(p.shape[0], q.shape[0], method) == "dense":
+        steps = rest_steps_matrix_profile(p, q, dt=dt, profile=profile, arrive_tol=arrive_tol)
+        assignment, value = bottleneck_assignment(steps)
+        per_uav = steps[np.arange(p.shape[0]), assignment]
+        return MakespanBound(time_s=float(value) * dt, steps=int(value),
+                             assignment=assignment, times_s=per_uav.astype(float) * dt,
+                             pair_steps=steps, kind="rest")
+    from scipy.spatial import cKDTree
+
+    cost = _rest_steps(dt, profile.speed_bound, profile.accel_bound, arrive_tol)
+    relaxed = _sparse_rest_makespan(p, q, cost, dt, max_work, LOWER_BOUND_DIRECTIONS)
+    nearest = cost(cKDTree(q).query(p)[0]).astype(float) * dt
+    return MakespanBound(time_s=relaxed.time_s, steps=relaxed.steps, assignment=None,
+                         times_s=nearest, pair_steps=None, kind="rest", exact=False,
+                         method="isotropic relaxation")

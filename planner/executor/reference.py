@@ -173,7 +173,10 @@ def straight_line_reference(scenario: Scenario, starts, goals, *,
         raise ValueError(f"starts and goals must both be (batch, n, 3), got {s.shape} and "
                          f"{g.shape}")
     dt = scenario.dt
-    v_ref, a_ref = speed_fraction * scenario.v_max, accel_fraction * scenario.a_max
+    profile = scenario.profile
+    if not profile.isotropic or profile.jerk is not None:
+        return _profile_reference(s, g, dt, profile, speed_fraction, accel_fraction)
+    v_ref, a_ref = speed_fraction * profile.v_xy, accel_fraction * profile.a_xy
     longest = np.linalg.norm(g - s, axis=-1).max(axis=1)  # (batch,)
     steps = profile_steps(longest, dt=dt, v_ref=v_ref, a_ref=a_ref)
     kmax = int(steps.max(initial=0))
@@ -182,4 +185,19 @@ def straight_line_reference(scenario: Scenario, starts, goals, *,
     cum = np.concatenate([np.zeros((len(steps), 1)), np.cumsum(caps, axis=1)], axis=1)
     progress = np.minimum(np.where(total > 0, cum / np.where(total > 0, total, 1.0), 1.0), 1.0)
     progress = np.where(np.arange(kmax + 1)[None, :] >= steps[:, None], 1.0, progress)
+    return Reference(starts=s.copy(), goals=g.copy(), progress=progress, steps=steps, dt=dt)
+
+
+def _profile_reference(s: np.ndarray, g: np.ndarray, dt: float, profile, speed_fraction: float,
+                       accel_fraction: float) -> Reference:
+    """:func:`straight_line_reference` under a per-axis or jerk-limited profile: the time
+    scaling of :mod:`planner.executor.scaling` fitted to every line of the trial."""
+    from planner.executor.scaling import jerk_progress, time_constants, trapezoid_progress
+
+    tau_v, tau_a, tau_b, tau_j = time_constants(g - s, profile)
+    fractions = dict(dt=dt, speed_fraction=speed_fraction, accel_fraction=accel_fraction)
+    if profile.jerk is None:
+        progress, steps = trapezoid_progress(tau_v, tau_a, tau_b, **fractions)
+    else:
+        progress, steps = jerk_progress(tau_v, tau_a, tau_b, tau_j, **fractions)
     return Reference(starts=s.copy(), goals=g.copy(), progress=progress, steps=steps, dt=dt)
