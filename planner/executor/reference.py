@@ -35,6 +35,11 @@ the limiter (which would turn a small error into a growing one):
   ``0.9 a_max`` (:data:`planner.executor.limiter.ARRIVE_BRAKE_FRACTION`); a reference that
   brakes no harder than the guard's profile is never cut by it, and the remaining
   ``0.25 a_max`` per step is the tracker's authority while the reference accelerates or brakes.
+
+Under a per-axis or jerk-limited vehicle profile (``Scenario.profile``) the lines and the shared
+``beta`` stay; ``beta`` is timed by :mod:`planner.executor.scaling` against every line of the
+trial (the same fractions of each per-axis bound; an asymmetric trapezoid, or a jerk-limited
+S-curve). The isotropic point mass without a jerk limit takes the path above unchanged.
 """
 
 from __future__ import annotations
@@ -152,11 +157,15 @@ def straight_line_reference(scenario: Scenario, starts, goals, *,
                             accel_fraction: float = ACCEL_FRACTION) -> Reference:
     """The CAPT reference of each trial: straight lines ``starts -> goals``, one discrete
     trapezoidal time scaling per trial fitted to its longest line under
-    ``speed_fraction v_max`` and ``accel_fraction a_max`` (module docstring).
+    ``speed_fraction v_max`` and ``accel_fraction a_max`` (module docstring); under a
+    per-axis or jerk-limited ``scenario.profile``, the scaling of
+    :mod:`planner.executor.scaling` fitted to every line under the same fractions of each
+    bound.
 
     Parameters
     ----------
-    scenario : Scenario — ``dt``, ``v_max``, ``a_max``
+    scenario : Scenario — ``dt`` and ``profile`` (the point mass of ``v_max``, ``a_max``
+        unless it has a vehicle)
     starts, goals : (batch, n, 3) or (n, 3) float, m — UAV ``i`` flies ``starts[:, i]`` to
         ``goals[:, i]`` (goals in assignment order)
     speed_fraction, accel_fraction : float in (0, 1]
