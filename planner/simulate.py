@@ -121,6 +121,10 @@ def format_table(doc: dict) -> str:
             continue
         lines.append(f"{name:26s} {m['mean']:10.3f} {m['std']:10.3f}  "
                      f"{unit:5s} ({m['defined']}/{doc['trials']})")
+    if doc.get("axis_audit") is not None:
+        from planner.executor.audit import axis_lines
+
+        lines += axis_lines(doc["axis_audit"])
     if doc.get("startup_s") is not None:
         lines.append(f"start-up, once (imports; for a compiled run, loading the kernel): "
                      f"{doc['startup_s']:.2f} s")
@@ -259,6 +263,10 @@ def _main(args) -> int:
            "trials": args.trials, "seed": seed,
            "plan": args.plan, "scenario": scenario.to_dict(), "metrics": metrics.to_dict(),
            "startup_s": startup, "wall_s_per_trial": wall / args.trials}
+    if scenario.vehicle is not None:
+        from planner.executor.audit import axis_report
+
+        doc["axis_audit"] = axis_report(result)
     emit(args.json, doc, lambda: format_table(doc))
     if args.plot:
         from analysis.figures.runs import plot_run

@@ -99,6 +99,10 @@ def _execute(study, layout, trials: int) -> dict:
             bound[k] = b.time_s
             exact += bool(b.exact)
     doc = run_metrics(res).to_dict()
+    if sc.vehicle is not None:
+        from planner.executor.audit import axis_report
+
+        doc["axis_audit"] = axis_report(res)
     doc["makespan_bound_s"] = trial_stats(bound)
     doc["makespan_bound_trials"] = int(np.sum(np.isfinite(bound)))
     doc["makespan_bound_exact_trials"] = exact
@@ -248,6 +252,10 @@ def _simulation_lines(sim: dict, seed: int) -> list[str]:
               "the barrier, counted next);",
               "v_threat max [m/s]: the fastest threat whose arrival finds the barrier complete "
               "(same means); cov@arr: coverage at t_arrive"]
+    from planner.executor.audit import axis_lines
+
+    for label, r in sim["runs"].items():
+        lines += axis_lines(r.get("axis_audit"), label)
     return lines
 
 

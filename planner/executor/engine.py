@@ -270,7 +270,7 @@ def _result(scenario: Scenario, bound: BoundLaw, start: _Start, flown, *, planne
         cpu_s=time.process_time() - cpu0, max_speed_mps=kin.max_speed,
         max_accel_mps2=kin.max_accel, min_altitude_m=kin.min_altitude,
         ground_contacts=kin.ground_contacts, safety=filtered, filter_brakes=brakes,
-        start_conflicts=start.conflicts, trajectory=traj)
+        start_conflicts=start.conflicts, trajectory=traj, axis_audit=kin.axes)
 
 
 def run(scenario: Scenario, n: int, rngs: list[np.random.Generator], *,

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planner.executor.audit import AxisTally
 from planner.executor.state import Mode, Status
 from planner.model.scenario import Scenario
 
@@ -49,6 +50,9 @@ class RunResult:
     start_conflicts : (batch,) int — pairs of starts closer than ``start_separation``
         (only a caller's starts can have them; the filter's guarantee needs none)
     trajectory : (steps + 1, batch, n, 3) float or None
+    axis_audit : AxisTally or None — per-axis speed and acceleration extremes per trial, with
+        a vehicle profile (:mod:`planner.executor.audit`; ``None`` without one, or where the
+        flight path does not keep them)
     """
 
     scenario: Scenario
@@ -77,6 +81,7 @@ class RunResult:
     filter_brakes: np.ndarray
     start_conflicts: np.ndarray
     trajectory: np.ndarray | None = None
+    axis_audit: AxisTally | None = None
 
     @property
     def batch(self) -> int:
@@ -108,6 +113,8 @@ class RunResult:
                      "max_speed_mps", "max_accel_mps2", "min_altitude_m", "ground_contacts",
                      "filter_brakes", "start_conflicts"):
             doc[name] = _jsonable(getattr(self, name))
+        if self.axis_audit is not None:
+            doc["axis_audit"] = self.axis_audit.to_dict()
         if trajectory and self.trajectory is not None:
             doc["trajectory"] = _jsonable(self.trajectory)
         return doc
