@@ -60,14 +60,15 @@ def _assert_within(profile, vel, acc, jerk=None, speed=1.0, accel=1.0, rel=1e-9)
 
 @pytest.mark.parametrize("seed", range(6))
 @pytest.mark.parametrize("with_jerk", [False, True])
-def test_reference_within_every_per_axis_limit(seed, with_jerk):
+@pytest.mark.parametrize("fractions", [(SPEED_FRACTION, ACCEL_FRACTION), (1.0, 1.0)])
+def test_reference_within_every_per_axis_limit(seed, with_jerk, fractions):
     rng = np.random.default_rng(seed)
     prof = _profile(rng, with_jerk)
     starts, goals = _lines(rng, 3, 12)
-    ref = straight_line_reference(Scenario(vehicle=prof), starts, goals)
+    ref = straight_line_reference(Scenario(vehicle=prof), starts, goals,
+                                  speed_fraction=fractions[0], accel_fraction=fractions[1])
     vel, acc, jerk = _differences(ref)
-    _assert_within(prof, vel, acc, jerk if with_jerk else None, SPEED_FRACTION,
-                   ACCEL_FRACTION)
+    _assert_within(prof, vel, acc, jerk if with_jerk else None, *fractions)
     # the executor's integrator: each step moves by its velocity (the reference's own)
     for k in (1, 5, int(ref.steps.min())):
         p1, v1 = ref.state(k * DT)
@@ -76,10 +77,10 @@ def test_reference_within_every_per_axis_limit(seed, with_jerk):
     # the binding limit is used: some line of each trial comes near its speed or acceleration
     ratio = np.maximum.reduce([
         np.hypot(vel[..., 0], vel[..., 1]) / prof.v_xy, vel[..., 2] / prof.v_up,
-        -vel[..., 2] / prof.v_down]).max(axis=(1, 2)) / SPEED_FRACTION
+        -vel[..., 2] / prof.v_down]).max(axis=(1, 2)) / fractions[0]
     aratio = np.maximum.reduce([
         np.hypot(acc[..., 0], acc[..., 1]) / prof.a_xy, acc[..., 2] / prof.a_up,
-        -acc[..., 2] / prof.a_down]).max(axis=(1, 2)) / ACCEL_FRACTION
+        -acc[..., 2] / prof.a_down]).max(axis=(1, 2)) / fractions[1]
     assert np.all(np.maximum(ratio, aratio) > 0.9)
 
 
@@ -200,6 +201,24 @@ def test_makespan_bound_below_the_planned_flight(seed):
     relaxed = rest_makespan(starts[0], slots, dt=DT, v_max=prof.speed_bound,
                             a_max=prof.accel_bound, arrive_tol=sc.arrive_tolerance)
     assert relaxed.steps <= bound.steps
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_makespan_bound_below_the_executed_flight(seed):
+    """Flown through the executor under random per-axis profiles, no trial has every UAV at
+    rest on its slot before the bound."""
+    from planner.flight import fly_plan
+    from planner.layouts.lattice import hex_layout
+    from planner.model.rng import trial_rngs
+
+    rng = np.random.default_rng(300 + seed)
+    sc = Scenario(vehicle=_profile(rng, jerk=seed == 2))
+    lay = hex_layout(sc, 7)
+    res, _ = fly_plan(sc, lay.slots_world, trial_rngs(seed, 7, 2))
+    assert np.all(res.hover_step >= 0)
+    for k in range(2):
+        bound = rest_makespan_for(sc, res.start[k], lay.slots_world)
+        assert bound.steps <= res.hover_step[k].max()
 
 
 def test_sparse_per_axis_bound_is_a_labelled_lower_bound():

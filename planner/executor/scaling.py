@@ -190,7 +190,7 @@ def jerk_progress(tau_v, tau_accel, tau_brake, tau_jerk, *, dt: float, speed_fra
     one = (lambda x: np.where(moving, x, 1.0))
     duration, position = s_curve(speed_fraction / one(tau_v), accel_fraction / one(tau_accel),
                                  accel_fraction / one(tau_brake), 1.0 / one(tau_jerk))
-    steps = np.where(moving, np.ceil(duration / dt - 1e-9), 0).astype(np.int64)
+    steps = np.where(moving, np.ceil(duration / dt), 0).astype(np.int64)  # stretch s >= 1
     steps = np.where(moving, np.maximum(steps, 1), 0)
     kmax = int(steps.max(initial=0))
     k = np.arange(kmax + 1, dtype=float)[None, :]
