@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from planner.executor.axes import within_per_axis
 from planner.executor.state import SwarmState
 from planner.layouts.lattice import PolarGrid
 from planner.model import checks
@@ -83,8 +84,15 @@ def start_velocities(state: SwarmState, velocities, scenario: Scenario) -> Swarm
         raise ValueError(f"velocities must have shape ({batch}, {n}, 3) (one per UAV of "
                          f"each of the {batch} trials), got {vel.shape}")
     vel = vel.reshape(batch, n, 3).astype(float)
-    fastest = float(np.linalg.norm(vel, axis=-1).max())
-    if fastest > scenario.v_max * (1 + 1e-12):
-        raise ValueError(f"velocities: a start speed of {fastest:.6g} m/s is over v_max "
-                         f"= {scenario.v_max:g} m/s")
+    prof = scenario.profile
+    if prof.isotropic:
+        fastest = float(np.linalg.norm(vel, axis=-1).max())
+        if fastest > prof.v_xy * (1 + 1e-12):
+            raise ValueError(f"velocities: a start speed of {fastest:.6g} m/s is over v_max "
+                             f"= {prof.v_xy:g} m/s")
+    elif not np.all(within_per_axis(vel, radius=prof.v_xy, low=-prof.v_down,
+                                    high=prof.v_up)):
+        raise ValueError(f"velocities: a start velocity is outside the vehicle's limits "
+                         f"(horizontal {prof.v_xy:g}, climb {prof.v_up:g}, descent "
+                         f"{prof.v_down:g} m/s)")
     return state.replace(vel=vel)

@@ -36,6 +36,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from planner.executor import fields
+from planner.executor.axes import brake_floor
 from planner.executor.limiter import clamp_velocity  # re-exported
 from planner.executor.safety import braking_guard
 from planner.model import checks
@@ -281,8 +282,9 @@ class BoundHybrid(BoundLaw):
 
     @property
     def a_brake(self) -> float:
-        """[m/s^2] deceleration budget of the braking guard."""
-        return self.law.brake_fraction * self.scenario.a_max
+        """[m/s^2] deceleration budget of the braking guard: ``brake_fraction`` of the least
+        braking rate of the vehicle's profile (``a_max`` for the point mass)."""
+        return self.law.brake_fraction * brake_floor(self.scenario.profile)
 
     def attraction(self, ctx: StepContext) -> np.ndarray:
         """Improved attraction ``(batch, n, 3)``, capped at ``k_a R_sense``."""

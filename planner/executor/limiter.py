@@ -9,22 +9,29 @@ in this order::
                                               never flies faster than it can stop there
     v*  <- (goal - x) / dt                    landing: within arrive_tolerance, slower than
                                               arrive_speed_tolerance, when that step and the
-                                              stop after it are both within a_max dt
-    c   =  clip_norm(v_t + clip_norm(v* - v_t, a_max dt), v_max)        the vehicle limits
+                                              stop after it are both within the limits
+    c   =  clamp(v_t, v*)                     the vehicle limits (below)
     v_{t+1} = c     if c's braking corridor clears the ground and (filter on) every other
                     UAV's corridors by d_safe
-            = f     otherwise, f = (|v_t| - a_max dt)^+ v_t / |v_t|      (brake in line)
+            = f     otherwise, f = (|v_t| - b dt)^+ v_t / |v_t|       (brake in line)
     x_{t+1} = x_t + v_{t+1} dt
 
-Both ``c`` and ``f`` satisfy ``|v_{t+1} - v_t| <= a_max dt`` and ``|v_{t+1}| <= v_max``; no
-later stage changes a velocity, so these are the limits of every step, arrival steps included.
+The limits are the scenario's :class:`~planner.model.vehicle.VehicleProfile`
+(``Scenario.profile``). Isotropic (the point mass of ``v_max``, ``a_max``, the default):
+``clamp = clip_norm(v_t + clip_norm(v* - v_t, a_max dt), v_max)`` and every brake rate is
+``b = a_max``. Per-axis: ``clamp`` projects the change onto the acceleration cylinder and
+the result onto the speed cylinder, and ``b = b(v/|v|)`` is the largest rate of braking in
+line along the direction (:mod:`planner.executor.axes`). Both ``c`` and ``f`` keep every
+limit of the profile; no later stage changes a velocity, so these are the limits of every
+step, arrival steps included.
 
-Braking corridor. With braking at ``b = a_max`` the speed sequence ``s, s - b dt, ...`` covers
-``L(s) = dt sum_{k=1..m} (s - k b dt)``, ``m = floor(s / (b dt))``. The corridor of a UAV at
-``x`` with velocity ``v`` is the segment ``[x, x + v/|v| L(|v|)]`` (a point at rest); the
-corridor of a candidate ``c`` is ``[x, x + c/|c| (|c| dt + L(|c|))]``: this step's motion
-followed by braking. Braking in line (``f``) keeps a UAV inside its corridor, and its next
-corridor is the tail of the current one.
+Braking corridor. With braking at ``b`` the speed sequence ``s, s - b dt, ...`` covers
+``L_b(s) = dt sum_{k=1..m} (s - k b dt)``, ``m = floor(s / (b dt))``. The corridor of a UAV at
+``x`` with velocity ``v`` is the segment ``[x, x + v/|v| L_b(|v|)]``, ``b = b(v/|v|)`` (a
+point at rest); the corridor of a candidate ``c`` is ``[x, x + c/|c| (|c| dt + L_b(|c|))]``,
+``b = b(c/|c|)``: this step's motion followed by braking. Braking in line (``f``) keeps the
+direction, hence the rate: it keeps a UAV inside its corridor, and its next corridor is the
+tail of the current one.
 
 Certificate (docs/model.md §3.3). If every two corridors are at least ``d_safe`` apart and every
 corridor lies above ``ground_clearance`` at the start of a step, then so they are at the start
@@ -39,7 +46,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from planner.executor.axes import brake_floor, brake_rate, clamp_per_axis, within_per_axis
 from planner.model.scenario import Scenario
+from planner.model.vehicle import VehicleProfile
 
 __all__ = ["clamp_velocity", "braking_length", "stop_speed", "arrival_guard", "landing",
            "segment_distance_pairs", "limit_velocity", "filter_cutoff", "FILTER_MARGIN_M",
@@ -47,8 +56,8 @@ __all__ = ["clamp_velocity", "braking_length", "stop_speed", "arrival_guard", "l
 
 #: [m] a candidate corridor must clear others by d_safe plus this (floating-point slack)
 FILTER_MARGIN_M = 1e-6
-#: [-] the arrival guard plans its stop with this fraction of a_max (the rest is room for
-#: the steering that keeps a UAV on the line to its slot)
+#: [-] the arrival guard plans its stop with this fraction of the brake rate (the rest is
+#: room for the steering that keeps a UAV on the line to its slot)
 ARRIVE_BRAKE_FRACTION = 0.9
 
 
@@ -108,16 +117,24 @@ def arrival_guard(pos: np.ndarray, v: np.ndarray, goal: np.ndarray, active: np.n
 
 def landing(pos: np.ndarray, vel: np.ndarray, v: np.ndarray, goal: np.ndarray,
             active: np.ndarray, *, capture_radius: float, capture_speed: float, a_max: float,
-            dt: float) -> tuple[np.ndarray, np.ndarray]:
+            dt: float, profile: VehicleProfile | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The landing step: an ``active`` UAV closer than ``capture_radius`` to its goal and no
     faster than ``capture_speed`` flies ``u = (goal - x) / dt`` when ``|u - v_t|`` and
     ``|u|`` are both at most ``a_max dt`` (this step and the stop after it are within the
-    limit). Returns the velocities and the ``(batch, n)`` mask of landing UAVs."""
+    limit). With a per-axis ``profile`` instead: ``u - v_t`` and ``-u`` within its
+    acceleration limits times ``dt`` and ``u`` within its speed limits. Returns the
+    velocities and the ``(batch, n)`` mask of landing UAVs."""
     u = (goal - pos) / dt
-    step = a_max * dt * (1 + 1e-12)
     land = (active & (np.linalg.norm(goal - pos, axis=-1) < capture_radius)
-            & (np.linalg.norm(vel, axis=-1) <= capture_speed)
-            & (np.linalg.norm(u - vel, axis=-1) <= step) & (np.linalg.norm(u, axis=-1) <= step))
+            & (np.linalg.norm(vel, axis=-1) <= capture_speed))
+    if profile is None or profile.isotropic:
+        step = a_max * dt * (1 + 1e-12)
+        land &= (np.linalg.norm(u - vel, axis=-1) <= step) & (np.linalg.norm(u, axis=-1) <= step)
+    else:
+        p = profile
+        acc = dict(radius=p.a_xy * dt, low=-p.a_down * dt, high=p.a_up * dt)
+        land &= (within_per_axis(u - vel, **acc) & within_per_axis(-u, **acc)
+                 & within_per_axis(u, radius=p.v_xy, low=-p.v_down, high=p.v_up))
     if not np.any(land):
         return v, land
     return np.where(land[..., None], u, v), land
@@ -129,15 +146,39 @@ def _corridor(v: np.ndarray, length: np.ndarray) -> np.ndarray:
     return v * (length / np.maximum(speed, 1e-300))[..., None]
 
 
-def _sweep(speed, sc: Scenario):
+def _sweep(speed, brake, dt: float):
     """``g(s) = s dt + L(s)`` [m]: one step at speed ``s``, then braking in line at
-    ``a_max`` — the length of a candidate's corridor."""
-    return speed * sc.dt + braking_length(speed, brake=sc.a_max, dt=sc.dt)
+    ``brake`` — the length of a candidate's corridor."""
+    return speed * dt + braking_length(speed, brake=brake, dt=dt)
 
 
-def _candidate_corridor(c: np.ndarray, sc: Scenario) -> np.ndarray:
+def _brake(v: np.ndarray, prof: VehicleProfile):
+    """The rate [m/s^2] of braking in line from velocities ``v`` ``(batch, n, 3)``:
+    ``a_max`` (a float) for an isotropic profile, else :func:`planner.executor.axes.
+    brake_rate` of each direction ``(batch, n)``."""
+    return prof.a_xy if prof.isotropic else brake_rate(v, prof)
+
+
+def _clamp(vel: np.ndarray, v: np.ndarray, prof: VehicleProfile, dt: float) -> np.ndarray:
+    """The vehicle limits: :func:`clamp_velocity` (isotropic) or
+    :func:`planner.executor.axes.clamp_per_axis`."""
+    if prof.isotropic:
+        return clamp_velocity(vel, v, a_max=prof.a_xy, v_max=prof.v_xy, dt=dt)
+    return clamp_per_axis(vel, v, prof, dt)
+
+
+def _candidate_corridor(c: np.ndarray, prof: VehicleProfile, dt: float) -> np.ndarray:
     """The corridor vector of candidate velocities ``c`` ``(batch, n, 3)``."""
-    return _corridor(c, _sweep(np.linalg.norm(c, axis=-1), sc))
+    return _corridor(c, _sweep(np.linalg.norm(c, axis=-1), _brake(c, prof), dt))
+
+
+def _reach(speed, prof: VehicleProfile, dt: float):
+    """The longest corridor [m] a UAV at ``speed`` can have this step: a candidate is no
+    faster than ``min(speed_bound, |v| + accel_bound dt)`` and no direction brakes slower
+    than :func:`planner.executor.axes.brake_floor` (``L`` grows with the speed and shrinks
+    with the rate)."""
+    top = np.minimum(prof.speed_bound, speed + prof.accel_bound * dt)
+    return _sweep(top, brake_floor(prof), dt)
 
 
 def _clears_ground(pos: np.ndarray, u: np.ndarray, sc: Scenario) -> np.ndarray:
@@ -157,7 +198,8 @@ def limit_velocity(pos: np.ndarray, vel: np.ndarray, v_star: np.ndarray, hoverin
     ----------
     pos, vel, v_star : (batch, n, 3) float — positions, velocities, the law's desired velocity
     hovering : (batch, n) bool — UAVs holding their slot (v* = 0)
-    scenario : Scenario — ``a_max``, ``v_max``, ``dt``, ``safe_distance``, ``ground_clearance``
+    scenario : Scenario — ``profile`` (the limits), ``dt``, ``safe_distance``,
+        ``ground_clearance``
     goal, own_goal : (batch, n, 3), (batch, n) bool, optional — the arrival guard's slots and
         the UAVs it applies to
     filtered : bool — apply the pair safety filter (the ground is always a constraint)
@@ -166,25 +208,28 @@ def limit_velocity(pos: np.ndarray, vel: np.ndarray, v_star: np.ndarray, hoverin
     hood : planner.executor.neighbors.Neighbourhood, optional — the pair lists of ``pos``:
         the filter's near pairs come from them (the sparse path; no ``(n, n)`` array)
     """
-    sc = scenario
-    dt, a_max = sc.dt, sc.a_max
+    sc, prof = scenario, scenario.profile
+    dt = sc.dt
     v = np.where(hovering[..., None], 0.0, v_star)
     land = None
     if goal is not None and own_goal is not None:
         active = own_goal & ~hovering
-        v = arrival_guard(pos, v, goal, active, brake=ARRIVE_BRAKE_FRACTION * a_max, dt=dt)
+        v = arrival_guard(pos, v, goal, active, brake=ARRIVE_BRAKE_FRACTION * _brake(v, prof),
+                          dt=dt)
         v, land = landing(pos, vel, v, goal, active, capture_radius=sc.arrive_tolerance,
-                          capture_speed=sc.arrive_speed_tolerance, a_max=a_max, dt=dt)
-    c = clamp_velocity(vel, v, a_max=a_max, v_max=sc.v_max, dt=dt)
+                          capture_speed=sc.arrive_speed_tolerance, a_max=prof.a_xy, dt=dt,
+                          profile=prof)
+    c = _clamp(vel, v, prof, dt)
     if land is not None and np.any(land):
         c = np.where(land[..., None], v, c)  # exact: within both limits by construction
-    u = _candidate_corridor(c, sc)
+    u = _candidate_corridor(c, prof, dt)
     accept = _clears_ground(pos, u, sc)
     speed = np.linalg.norm(vel, axis=-1)
-    f = vel * (np.maximum(speed - a_max * dt, 0.0) / np.maximum(speed, 1e-300))[..., None]
+    b_vel = _brake(vel, prof)  # braking in line from v_t: f and the current corridor w
+    f = vel * (np.maximum(speed - b_vel * dt, 0.0) / np.maximum(speed, 1e-300))[..., None]
     braked = np.zeros(pos.shape[0], dtype=np.int64)
     if filtered and pos.shape[1] > 1:
-        w = _corridor(vel, braking_length(speed, brake=a_max, dt=dt))
+        w = _corridor(vel, braking_length(speed, brake=b_vel, dt=dt))
         need = sc.safe_distance + FILTER_MARGIN_M
         pairs = _near_pairs(pos, speed, sc, need, distance, hood)
         bad, hits = _conflicts(pos, u, w, u, need, pairs)
@@ -193,8 +238,8 @@ def limit_velocity(pos: np.ndarray, vel: np.ndarray, v_star: np.ndarray, hoverin
             # second try for the UAVs refused: slide, i.e. drop the approach toward every
             # neighbour it conflicts with; checked against the others' final choices
             # (accepted: their candidate; refused: their slide or a brake inside w)
-            c2 = clamp_velocity(vel, _slide(pos, v, hits), a_max=a_max, v_max=sc.v_max, dt=dt)
-            u2 = _candidate_corridor(c2, sc)
+            c2 = _clamp(vel, _slide(pos, v, hits), prof, dt)
+            u2 = _candidate_corridor(c2, prof, dt)
             retry = accept & bad
             u_other = np.where(retry[..., None], u2, u)
             ok2 = ~_conflicts(pos, u2, w, u_other, need, pairs)[0] & _clears_ground(pos, u2, sc)
@@ -208,11 +253,10 @@ def limit_velocity(pos: np.ndarray, vel: np.ndarray, v_star: np.ndarray, hoverin
 
 def _near_pairs(pos, speed, sc, need, distance, hood=None):
     """Index arrays ``(b, i, j)``, ``i != j``, of the pairs whose corridors can come within
-    ``need`` this step: any corridor of UAV ``i`` (its current one or a candidate, speed at
-    most ``min(v_max, |v_i| + a_max dt)``) is no longer than ``g = s dt + L(s)`` at that
-    speed, so pairs farther apart than ``g_i + g_j + need`` cannot conflict. Pairs already
-    closer than ``d_safe`` are exempt (docs/model.md §3.3)."""
-    reach = _sweep(np.minimum(sc.v_max, speed + sc.a_max * sc.dt), sc)
+    ``need`` this step: any corridor of UAV ``i`` (its current one or a candidate) is no
+    longer than its :func:`_reach` ``g_i``, so pairs farther apart than ``g_i + g_j + need``
+    cannot conflict. Pairs already closer than ``d_safe`` are exempt (docs/model.md §3.3)."""
+    reach = _reach(speed, sc.profile, sc.dt)
     if hood is not None:
         # every near pair is within twice the trial's largest reach plus need; the hood's
         # pairs come in the dense (b, i, j) order and leave out receivers that stand still
@@ -231,10 +275,12 @@ def _near_pairs(pos, speed, sc, need, distance, hood=None):
 
 
 def filter_cutoff(scenario: Scenario) -> float:
-    """[m] The farthest pair the safety filter can look at in any step: twice the corridor
-    length at ``v_max`` plus ``d_safe`` (the radius of the sparse path's near pairs)."""
-    return float(2.0 * _sweep(scenario.v_max, scenario) + scenario.safe_distance
-                 + FILTER_MARGIN_M)
+    """[m] The farthest pair the safety filter can look at in any step: twice the longest
+    corridor (at the profile's ``speed_bound``, braking at its least rate) plus ``d_safe``
+    (the radius of the sparse path's near pairs)."""
+    prof = scenario.profile
+    return float(2.0 * _sweep(prof.speed_bound, brake_floor(prof), scenario.dt)
+                 + scenario.safe_distance + FILTER_MARGIN_M)
 
 
 def segment_distance_pairs(p, u, q, w) -> np.ndarray:

@@ -64,10 +64,10 @@ VERLET_MARGIN_STEPS = 2.0
 
 
 def verlet_margin(scenario, steps: float = VERLET_MARGIN_STEPS) -> float:
-    """[m] The margin ``2 steps v_max dt`` of a :class:`PairCache`: a trial flying at
-    ``v_max`` is rebuilt every ``steps`` steps."""
+    """[m] The margin ``2 steps v_max dt`` of a :class:`PairCache` (``v_max`` the profile's
+    ``speed_bound``): a trial flying at that speed is rebuilt every ``steps`` steps."""
     steps = checks.positive("steps", steps, allow_zero=True)
-    return 2.0 * steps * scenario.v_max * scenario.dt
+    return 2.0 * steps * scenario.profile.speed_bound * scenario.dt
 
 
 def _radius(r):

@@ -263,9 +263,11 @@ def tally_step_sparse(tally: SafetyTally, p0: np.ndarray, p1: np.ndarray,
 
 def tally_cutoff(scenario: Scenario) -> float:
     """[m] The radius :func:`tally_step_sparse` asks for while the least distance so far is
-    within ``max(d_safe, d_collide)``: that plus twice a step at ``v_max``."""
+    within ``max(d_safe, d_collide)``: that plus twice a step at the profile's
+    ``speed_bound`` (``v_max`` for the point mass)."""
     sc = scenario
-    return float(max(sc.safe_distance, sc.collide_distance) + 2.0 * sc.v_max * sc.dt)
+    return float(max(sc.safe_distance, sc.collide_distance)
+                 + 2.0 * sc.profile.speed_bound * sc.dt)
 
 
 def close_pairs(pos: np.ndarray, distance: float, hood=None) -> np.ndarray:

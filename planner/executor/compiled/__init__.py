@@ -28,6 +28,7 @@ from __future__ import annotations
 import numpy as np
 
 from planner.executor.audit import KinematicTally
+from planner.executor.axes import brake_floor
 from planner.executor.compiled import layout as lay
 from planner.executor.deployment import LANDED_M
 from planner.executor.draws import CHUNK, blocks
@@ -93,9 +94,14 @@ def _params(bound, rules, *, filtered: bool, stop_when_settled: bool):
     """The kernel's :class:`~planner.executor.compiled.layout.Params`: the ``fp`` (float64)
     and ``ip`` (int64) parameter arrays."""
     sc, law = bound.scenario, bound.law
-    fl = law.fields
+    fl, prof = law.fields, bound.scenario.profile
     fp = np.empty(lay.N_FLOAT)
-    for at, value in ((lay.DT, sc.dt), (lay.A_MAX, sc.a_max), (lay.V_MAX, sc.v_max),
+    for at, value in ((lay.DT, sc.dt), (lay.A_MAX, prof.a_xy), (lay.V_MAX, prof.v_xy),
+                      (lay.V_UP, prof.v_up), (lay.V_DOWN, prof.v_down),
+                      (lay.A_UP, prof.a_up), (lay.A_DOWN, prof.a_down),
+                      (lay.V_BOUND, prof.speed_bound), (lay.A_BOUND, prof.accel_bound),
+                      (lay.B_FLOOR, brake_floor(prof)),
+                      (lay.ARRIVE_FRACTION, ARRIVE_BRAKE_FRACTION),
                       (lay.R_SENSE, sc.sensing_radius), (lay.D_FLOOR, fl.d_floor),
                       (lay.K_ATT, fl.k_att), (lay.K_REP, fl.k_rep),
                       (lay.FADE_RADIUS, fl.goal_fade_radius), (lay.HOVER_RANGE, fl.hover_range),
@@ -107,7 +113,7 @@ def _params(bound, rules, *, filtered: bool, stop_when_settled: bool):
                       (lay.NEED, sc.safe_distance + FILTER_MARGIN_M),
                       (lay.ARRIVE_TOL, sc.arrive_tolerance),
                       (lay.ARRIVE_SPEED, sc.arrive_speed_tolerance),
-                      (lay.ARRIVE_BRAKE, ARRIVE_BRAKE_FRACTION * sc.a_max),
+                      (lay.ARRIVE_BRAKE, ARRIVE_BRAKE_FRACTION * prof.a_xy),
                       (lay.PLANE_TOL, rules.plane_tolerance), (lay.SAFE2, rules.safe2),
                       (lay.LANDED, LANDED_M)):
         fp[at] = value
@@ -119,6 +125,7 @@ def _params(bound, rules, *, filtered: bool, stop_when_settled: bool):
     ip = np.empty(lay.N_INT, dtype=np.int64)
     ip[lay.STALL_STEPS], ip[lay.REACH], ip[lay.BRAKING] = law.stall_steps, reach, law.braking
     ip[lay.FILTERED], ip[lay.STOP_SETTLED] = filtered, stop_when_settled
+    ip[lay.ISOTROPIC] = prof.isotropic
     return lay.Params(fp, ip)
 
 

@@ -1,6 +1,7 @@
-"""Kinematics of the compiled kernel: the scalar helpers of :mod:`planner.executor.limiter` for
-one UAV or one pair (braking length, stop speed, the a_max / v_max clamp, corridors and the
-least distance of two segments), called by the stages of
+"""Kinematics of the compiled kernel: the scalar helpers of :mod:`planner.executor.limiter` and
+:mod:`planner.executor.axes` for one UAV or one pair (braking length, stop speed, the
+a_max / v_max clamp and the per-axis clamp, the braking rate of a direction, corridors and
+the least distance of two segments), called by the stages of
 :mod:`planner.executor.compiled.law` and :mod:`planner.executor.compiled.limiter` (inlined
 into them, see :mod:`planner.executor.compiled.hybrid`).
 """
@@ -11,8 +12,8 @@ import math
 
 from numba import njit
 
-__all__ = ["norm", "braking_length", "stop_speed", "clamp", "candidate_corridor",
-           "segment_distance", "conflict"]
+__all__ = ["norm", "braking_length", "stop_speed", "clamp", "clamp_axes", "within_axes",
+           "brake_rate", "brake_of", "candidate_corridor", "segment_distance", "conflict"]
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -50,11 +51,54 @@ def clamp(vx, vy, vz, wx, wy, wz, a_max, v_max, dt):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def candidate_corridor(c, u, i, a_max, dt):
-    """``u[i]`` <- the corridor vector of candidate ``c[i]`` (one step, then braking); returns
-    its length (:func:`planner.executor.limiter._candidate_corridor`)."""
+def clamp_axes(vx, vy, vz, wx, wy, wz, a_xy, a_up, a_down, v_xy, v_up, v_down, dt):
+    """:func:`planner.executor.axes.clamp_per_axis` of ``v`` toward ``w``."""
+    dx, dy, dz = wx - vx, wy - vy, wz - vz
+    k = min(1.0, a_xy * dt / max(math.hypot(dx, dy), 1e-300))
+    dz = min(max(dz, -a_down * dt), a_up * dt)
+    ox, oy, oz = vx + dx * k, vy + dy * k, vz + dz
+    k = min(1.0, v_xy / max(math.hypot(ox, oy), 1e-300))
+    return ox * k, oy * k, min(max(oz, -v_down), v_up)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def within_axes(x, y, z, radius, low, high):
+    """:func:`planner.executor.axes.within_per_axis` (relative slack 1e-12)."""
+    up = 1 + 1e-12
+    return math.hypot(x, y) <= radius * up and z <= high * up and z >= low * up
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def brake_rate(vx, vy, vz, a_xy, a_up, a_down):
+    """:func:`planner.executor.axes.brake_rate` of the velocity ``v``."""
+    s = norm(vx, vy, vz)
+    if not s > 0:
+        return min(a_xy, min(a_up, a_down))
+    h = math.hypot(vx, vy)
+    b = math.inf
+    if h > 0:
+        b = a_xy * s / h
+    if vz != 0:
+        a_opp = a_down if vz > 0 else a_up
+        b = min(b, a_opp * s / abs(vz))
+    return b
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def brake_of(vx, vy, vz, iso, a_max, a_up, a_down):
+    """The rate of braking in line from ``v``: ``a_max`` if ``iso``, else :func:`brake_rate`
+    (:func:`planner.executor.limiter._brake`)."""
+    if iso:
+        return a_max
+    return brake_rate(vx, vy, vz, a_max, a_up, a_down)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def candidate_corridor(c, u, i, brake, dt):
+    """``u[i]`` <- the corridor vector of candidate ``c[i]`` (one step, then braking at
+    ``brake``); returns its length (:func:`planner.executor.limiter._candidate_corridor`)."""
     cl = norm(c[i, 0], c[i, 1], c[i, 2])
-    length = cl * dt + braking_length(cl, a_max, dt)
+    length = cl * dt + braking_length(cl, brake, dt)
     k = length / max(cl, 1e-300)
     u[i, 0], u[i, 1], u[i, 2] = c[i, 0] * k, c[i, 1] * k, c[i, 2] * k
     return length

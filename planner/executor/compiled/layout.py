@@ -22,11 +22,15 @@ ASSEMBLING, QUEUED, ASSIGNED, HOVERING, HOLDING = (int(s) for s in Status)
 (DT, A_MAX, V_MAX, R_SENSE, D_FLOOR, K_ATT, K_REP, FADE_RADIUS, HOVER_RANGE, OMEGA, ETA,
  V_STALL, BETA_MAX, TARGET_TOL, A_BRAKE, BRAKE_STOP, D_SAFE, D_COLLIDE, Z_LOW, NEED,
  ARRIVE_TOL, ARRIVE_SPEED, ARRIVE_BRAKE, PLANE_TOL, SAFE2, LANDED, T1X, T1Y, T1Z, NX, NY,
- NZ) = range(32)
-N_FLOAT = 32
-# ---- Params.ip: integer parameters; REACH is 0 literal, 1 goal fade, 2 hover short range
-STALL_STEPS, REACH, BRAKING, FILTERED, STOP_SETTLED = range(5)
-N_INT = 5
+ NZ, V_UP, V_DOWN, A_UP, A_DOWN, V_BOUND, A_BOUND, B_FLOOR, ARRIVE_FRACTION) = range(40)
+N_FLOAT = 40
+# A_MAX and V_MAX hold the profile's a_xy and v_xy (its 3-D bounds when ISOTROPIC); V_UP ..
+# A_DOWN its vertical limits, V_BOUND, A_BOUND its speed_bound and accel_bound, B_FLOOR its
+# least braking rate (planner.executor.axes.brake_floor).
+# ---- Params.ip: integer parameters; REACH is 0 literal, 1 goal fade, 2 hover short range;
+# ISOTROPIC is 1 for an isotropic vehicle profile, 0 for per-axis limits
+STALL_STEPS, REACH, BRAKING, FILTERED, STOP_SETTLED, ISOTROPIC = range(6)
+N_INT = 6
 REACH_LITERAL, REACH_GOAL_FADE, REACH_HOVER_SHORT = 0, 1, 2
 # ---- Tally.counts (int64) and Tally.extremes (float64)
 TRIGGER, VIOLATIONS, COLLISIONS, CONTACTS, BRAKES = range(5)

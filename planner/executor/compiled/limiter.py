@@ -4,15 +4,20 @@ one trial, stage by stage.
 =========================  =====================================================
 stage here                 numpy counterpart (``planner.executor.limiter``)
 =========================  =====================================================
+:func:`land_ok`            ``landing``'s limits test
 :func:`arrival_landing`    ``arrival_guard``, ``landing``
-:func:`candidates`         ``limit_velocity``: hover hold, ``clamp_velocity``,
+:func:`clamp_one`          ``_clamp`` (``clamp_velocity`` or ``axes.clamp_per_axis``)
+:func:`candidates`         ``limit_velocity``: hover hold, ``_clamp``, ``_brake``,
                            ``_candidate_corridor``, ``_clears_ground``, in-line brake
-:func:`current_corridors`  ``limit_velocity``: ``w``, and ``_near_pairs``' reach
+:func:`current_corridors`  ``limit_velocity``: ``w``, and ``_reach``
 :func:`near_pairs`         ``_near_pairs``, ``_conflicts``
 :func:`slide_retry`        ``_slide`` and the second try of ``limit_velocity``
 :func:`safety_filter`      the ``filtered`` branch of ``limit_velocity``
 :func:`limit_velocity`     ``limit_velocity``
 =========================  =====================================================
+
+The vehicle profile's kind (``ip[ISOTROPIC]``) selects the point mass's arithmetic or the
+per-axis one in each stage, as the numpy stages branch on ``profile.isotropic``.
 
 The safety filter visits each unordered pair once: the candidate corridors' distance is
 symmetric, and a triangle-inequality bound skips the pairs whose corridors are too far apart
@@ -26,17 +31,20 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
-from planner.executor.compiled.kinematics import (braking_length, candidate_corridor, clamp,
+from planner.executor.compiled.kinematics import (brake_of, braking_length,
+                                                  candidate_corridor, clamp, clamp_axes,
                                                   conflict, norm, segment_distance,
-                                                  stop_speed)
-from planner.executor.compiled.layout import (A_MAX, ARRIVE_BRAKE, ARRIVE_SPEED, ARRIVE_TOL,
-                                              D_SAFE, DT, FILTERED, NEED, V_MAX, Z_LOW)
+                                                  stop_speed, within_axes)
+from planner.executor.compiled.layout import (A_BOUND, A_DOWN, A_MAX, A_UP, ARRIVE_BRAKE,
+                                              ARRIVE_FRACTION, ARRIVE_SPEED, ARRIVE_TOL,
+                                              B_FLOOR, D_SAFE, DT, FILTERED, ISOTROPIC, NEED,
+                                              V_BOUND, V_DOWN, V_MAX, V_UP, Z_LOW)
 
 __all__ = ["LimitWork", "limit_work", "limit_velocity"]
 
 #: The candidates: c (velocity), u (its corridor), f (the in-line brake) (n, 3); u_len,
-#: speed (n,) float; accept (n,) bool.
-Candidates = namedtuple("Candidates", "c u f u_len speed accept")
+#: speed, brake (the rate of braking in line from v_t) (n,) float; accept (n,) bool.
+Candidates = namedtuple("Candidates", "c u f u_len speed brake accept")
 #: The safety filter per UAV: w (current corridor, n, 3), w_len, reach (n,) float; bad,
 #: first, retry (n,) bool.
 Filter = namedtuple("Filter", "w w_len reach bad first retry")
@@ -53,7 +61,7 @@ def limit_work(n):
     """The :class:`LimitWork` arrays of ``n`` UAVs."""
     p = max(n * (n - 1) // 2, 1)
     cand = Candidates(np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3)), np.empty(n),
-                      np.empty(n), np.zeros(n, np.bool_))
+                      np.empty(n), np.empty(n), np.zeros(n, np.bool_))
     filt = Filter(np.empty((n, 3)), np.empty(n), np.empty(n), np.zeros(n, np.bool_),
                   np.zeros(n, np.bool_), np.zeros(n, np.bool_))
     near = NearPairs(np.empty(p, np.int64), np.empty(p, np.int64), np.zeros(p, np.bool_),
@@ -64,36 +72,64 @@ def limit_work(n):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def arrival_landing(gx, gy, gz, vx, vy, vz, ox, oy, oz, dt, brake, tol, speed_tol,
-                    land_step):
+def land_ok(ux, uy, uz, ox, oy, oz, fp, iso):
+    """The landing step ``u`` from the velocity ``o`` and the stop after it are within the
+    limits: ``|u - o|``, ``|u| <= a_max dt`` if ``iso``, else ``u - o`` and ``-u`` within the
+    acceleration limits times ``dt`` and ``u`` within the speed limits
+    (``limiter.landing``)."""
+    dt, a_xy = fp[DT], fp[A_MAX]
+    if iso:
+        land_step = a_xy * dt * (1 + 1e-12)
+        return norm(ux - ox, uy - oy, uz - oz) <= land_step and norm(ux, uy, uz) <= land_step
+    r, low, high = a_xy * dt, -fp[A_DOWN] * dt, fp[A_UP] * dt
+    return (within_axes(ux - ox, uy - oy, uz - oz, r, low, high)
+            and within_axes(-ux, -uy, -uz, r, low, high)
+            and within_axes(ux, uy, uz, fp[V_MAX], -fp[V_DOWN], fp[V_UP]))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def arrival_landing(gx, gy, gz, vx, vy, vz, ox, oy, oz, fp, iso):
     """A UAV flying to its own slot ``g`` away (``v`` its desired velocity, ``o`` its
-    velocity): cap ``v`` at the speed it can stop from before the slot (braking at
-    ``brake``), and land (``v`` the step onto it) when closer than ``tol``, slower than
-    ``speed_tol`` and within ``land_step`` of that step; returns ``(land, vx, vy, vz)``
-    (``limiter.arrival_guard``, ``limiter.landing``)."""
+    velocity): cap ``v`` at the speed it can stop from before the slot (braking at the
+    arrival fraction of its rate), and land (``v`` the step onto it) when closer than the
+    arrival tolerance, slower than the capture speed and :func:`land_ok`; returns
+    ``(land, vx, vy, vz)`` (``limiter.arrival_guard``, ``limiter.landing``)."""
+    dt = fp[DT]
     gd = norm(gx, gy, gz)
+    if iso:
+        brake = fp[ARRIVE_BRAKE]
+    else:
+        brake = fp[ARRIVE_FRACTION] * brake_of(vx, vy, vz, iso, fp[A_MAX], fp[A_UP],
+                                               fp[A_DOWN])
     cap = stop_speed(gd, brake, dt)
     s = norm(vx, vy, vz)
     if s > cap:
         kc = cap / max(s, 1e-300)
         vx, vy, vz = vx * kc, vy * kc, vz * kc
     ux, uy, uz = gx / dt, gy / dt, gz / dt
-    if (gd < tol and norm(ox, oy, oz) <= speed_tol
-            and norm(ux - ox, uy - oy, uz - oz) <= land_step
-            and norm(ux, uy, uz) <= land_step):
+    if (gd < fp[ARRIVE_TOL] and norm(ox, oy, oz) <= fp[ARRIVE_SPEED]
+            and land_ok(ux, uy, uz, ox, oy, oz, fp, iso)):
         return True, ux, uy, uz
     return False, vx, vy, vz
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def candidates(pos, vel, target, v, hov, own, fp, cd):
-    """Per UAV: hover hold, arrival guard, landing, the a_max / v_max clamp (``cd.c``), its
-    corridor (``cd.u``), the ground check (``cd.accept``) and the in-line brake (``cd.f``)
-    (``limiter.limit_velocity``)."""
-    dt, a_max, v_max, z_low = fp[DT], fp[A_MAX], fp[V_MAX], fp[Z_LOW]
-    arr_brake, arr_tol, arr_speed = fp[ARRIVE_BRAKE], fp[ARRIVE_TOL], fp[ARRIVE_SPEED]
-    land_step = a_max * dt * (1 + 1e-12)
-    c, u, f, u_len, speed, accept = cd
+def clamp_one(vel, i, wx, wy, wz, fp, iso):
+    """The vehicle limits on ``vel[i]`` toward ``w``: the a_max / v_max clamp if ``iso``,
+    else the per-axis clamp (``limiter._clamp``)."""
+    if iso:
+        return clamp(vel[i, 0], vel[i, 1], vel[i, 2], wx, wy, wz, fp[A_MAX], fp[V_MAX], fp[DT])
+    return clamp_axes(vel[i, 0], vel[i, 1], vel[i, 2], wx, wy, wz, fp[A_MAX], fp[A_UP],
+                      fp[A_DOWN], fp[V_MAX], fp[V_UP], fp[V_DOWN], fp[DT])
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def candidates(pos, vel, target, v, hov, own, fp, iso, cd):
+    """Per UAV: hover hold, arrival guard, landing, the vehicle limits (``cd.c``), its
+    corridor (``cd.u``), the ground check (``cd.accept``), the rate of braking in line from
+    now (``cd.brake``) and the in-line brake (``cd.f``) (``limiter.limit_velocity``)."""
+    dt, a_max, a_up, a_down, z_low = fp[DT], fp[A_MAX], fp[A_UP], fp[A_DOWN], fp[Z_LOW]
+    c, u, f, u_len, speed, brake, accept = cd
     for i in range(pos.shape[0]):
         land = False
         if hov[i]:
@@ -101,34 +137,35 @@ def candidates(pos, vel, target, v, hov, own, fp, cd):
         elif own[i]:
             land, v[i, 0], v[i, 1], v[i, 2] = arrival_landing(
                 target[i, 0] - pos[i, 0], target[i, 1] - pos[i, 1], target[i, 2] - pos[i, 2],
-                v[i, 0], v[i, 1], v[i, 2], vel[i, 0], vel[i, 1], vel[i, 2], dt, arr_brake,
-                arr_tol, arr_speed, land_step)
+                v[i, 0], v[i, 1], v[i, 2], vel[i, 0], vel[i, 1], vel[i, 2], fp, iso)
         if land:
             c[i, 0], c[i, 1], c[i, 2] = v[i, 0], v[i, 1], v[i, 2]
         else:
-            c[i, 0], c[i, 1], c[i, 2] = clamp(vel[i, 0], vel[i, 1], vel[i, 2], v[i, 0],
-                                              v[i, 1], v[i, 2], a_max, v_max, dt)
-        u_len[i] = candidate_corridor(c, u, i, a_max, dt)
+            c[i, 0], c[i, 1], c[i, 2] = clamp_one(vel, i, v[i, 0], v[i, 1], v[i, 2], fp, iso)
+        b_c = brake_of(c[i, 0], c[i, 1], c[i, 2], iso, a_max, a_up, a_down)
+        u_len[i] = candidate_corridor(c, u, i, b_c, dt)
         accept[i] = pos[i, 2] + min(u[i, 2], 0.0) >= z_low
         s = norm(vel[i, 0], vel[i, 1], vel[i, 2])
         speed[i] = s
-        kf = max(s - a_max * dt, 0.0) / max(s, 1e-300)
+        b = brake_of(vel[i, 0], vel[i, 1], vel[i, 2], iso, a_max, a_up, a_down)
+        brake[i] = b
+        kf = max(s - b * dt, 0.0) / max(s, 1e-300)
         f[i, 0], f[i, 1], f[i, 2] = vel[i, 0] * kf, vel[i, 1] * kf, vel[i, 2] * kf
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def current_corridors(vel, speed, fp, w, w_len, reach, bad):
-    """Per UAV: the current corridor (``w``, braking from now) and the reach of any of its
-    corridors this step (``reach``) (``limiter.limit_velocity``'s ``w``,
-    ``limiter._near_pairs``)."""
-    dt, a_max, v_max = fp[DT], fp[A_MAX], fp[V_MAX]
+def current_corridors(vel, speed, brake, fp, w, w_len, reach, bad):
+    """Per UAV: the current corridor (``w``, braking in line at ``brake`` from now) and the
+    reach of any of its corridors this step (``reach``) (``limiter.limit_velocity``'s ``w``,
+    ``limiter._reach``)."""
+    dt, v_bound, a_bound, b_floor = fp[DT], fp[V_BOUND], fp[A_BOUND], fp[B_FLOOR]
     for i in range(vel.shape[0]):
         s = speed[i]
-        w_len[i] = braking_length(s, a_max, dt)
+        w_len[i] = braking_length(s, brake[i], dt)
         kw = w_len[i] / max(s, 1e-300)
         w[i, 0], w[i, 1], w[i, 2] = vel[i, 0] * kw, vel[i, 1] * kw, vel[i, 2] * kw
-        top = min(v_max, s + a_max * dt)
-        reach[i] = top * dt + braking_length(top, a_max, dt)
+        top = min(v_bound, s + a_bound * dt)
+        reach[i] = top * dt + braking_length(top, b_floor, dt)
         bad[i] = False
 
 
@@ -185,21 +222,23 @@ def slide(pos, v, near, n_pairs, v2):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def slide_retry(pos, vel, v, fp, c, u, ft, near, second, n_pairs):
+def slide_retry(pos, vel, v, fp, iso, c, u, ft, near, second, n_pairs):
     """The second try of the UAVs refused: slide, then check against the others' choices
     (accepted: their candidate ``c``, ``u``; refused: their slide or a brake inside ``w``); a
     UAV whose slide passes takes it (``limiter._slide`` and the second try of
     ``limiter.limit_velocity``)."""
-    dt, a_max, v_max, z_low, need = fp[DT], fp[A_MAX], fp[V_MAX], fp[Z_LOW], fp[NEED]
+    dt, a_max, a_up, a_down = fp[DT], fp[A_MAX], fp[A_UP], fp[A_DOWN]
+    z_low, need = fp[Z_LOW], fp[NEED]
     c2, u2, v2, u_other, ok2 = second
     w, first, retry = ft.w, ft.first, ft.retry
     pair_i, pair_j = near.pair_i, near.pair_j
     slide(pos, v, near, n_pairs, v2)
     for i in range(pos.shape[0]):
         if retry[i]:
-            c2[i, 0], c2[i, 1], c2[i, 2] = clamp(vel[i, 0], vel[i, 1], vel[i, 2], v2[i, 0],
-                                                 v2[i, 1], v2[i, 2], a_max, v_max, dt)
-            candidate_corridor(c2, u2, i, a_max, dt)
+            c2[i, 0], c2[i, 1], c2[i, 2] = clamp_one(vel, i, v2[i, 0], v2[i, 1], v2[i, 2],
+                                                     fp, iso)
+            candidate_corridor(c2, u2, i, brake_of(c2[i, 0], c2[i, 1], c2[i, 2], iso, a_max,
+                                                   a_up, a_down), dt)
             u_other[i, 0], u_other[i, 1], u_other[i, 2] = u2[i, 0], u2[i, 1], u2[i, 2]
         else:
             u_other[i, 0], u_other[i, 1], u_other[i, 2] = u[i, 0], u[i, 1], u[i, 2]
@@ -218,14 +257,14 @@ def slide_retry(pos, vel, v, fp, c, u, ft, near, second, n_pairs):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def safety_filter(pos, vel, dist, v, fp, cd, ft, near, second):
+def safety_filter(pos, vel, dist, v, fp, iso, cd, ft, near, second):
     """The certified safety filter on the candidates ``cd``; ``cd.accept`` ends as the UAVs
     that fly their candidate (the others brake in line); returns how many the filter made
     brake (``limiter.limit_velocity``, ``filtered``)."""
     n = pos.shape[0]
-    c, u, f, u_len, speed, accept = cd
+    c, u, f, u_len, speed, brake, accept = cd
     w, w_len, reach, bad, first, retry = ft
-    current_corridors(vel, speed, fp, w, w_len, reach, bad)
+    current_corridors(vel, speed, brake, fp, w, w_len, reach, bad)
     n_pairs = near_pairs(pos, dist, u, u_len, fp, w, w_len, reach, bad, near)
     any_retry = False
     for i in range(n):
@@ -233,7 +272,7 @@ def safety_filter(pos, vel, dist, v, fp, cd, ft, near, second):
         retry[i] = accept[i] and bad[i]
         any_retry = any_retry or retry[i]
     if any_retry:
-        slide_retry(pos, vel, v, fp, c, u, ft, near, second, n_pairs)
+        slide_retry(pos, vel, v, fp, iso, c, u, ft, near, second, n_pairs)
     braked = 0
     for i in range(n):
         if accept[i] and not first[i] and (c[i, 0] != f[i, 0] or c[i, 1] != f[i, 1]
@@ -248,11 +287,11 @@ def limit_velocity(trial, lw, fp, ip, mw):
     """``mw.new_vel`` <- the velocity of the next step from the law's ``lw.v``; returns how
     many UAVs the safety filter made brake (``limiter.limit_velocity``)."""
     pos, vel, v, cd = trial.pos, trial.vel, lw.v, mw.cand
-    n = pos.shape[0]
-    candidates(pos, vel, trial.target, v, lw.fields.hov, lw.fields.own, fp, cd)
+    n, iso = pos.shape[0], ip[ISOTROPIC] != 0
+    candidates(pos, vel, trial.target, v, lw.fields.hov, lw.fields.own, fp, iso, cd)
     braked = 0
     if ip[FILTERED] != 0 and n > 1:
-        braked = safety_filter(pos, vel, trial.dist, v, fp, cd, mw.filt, mw.near,
+        braked = safety_filter(pos, vel, trial.dist, v, fp, iso, cd, mw.filt, mw.near,
                                mw.second)
     new_vel, c, f, accept = mw.new_vel, cd.c, cd.f, cd.accept
     for i in range(n):
