@@ -2,6 +2,7 @@
 
 - :mod:`planner.bounds.geometry` — area, capture probability, enclosing radius;
 - :mod:`planner.bounds.rest` — minimum arrival and rest-to-rest steps (closed form);
+- :mod:`planner.bounds.per_axis` — rest-to-rest steps under a per-axis vehicle profile;
 - :mod:`planner.bounds.makespan` — the deployment makespan: rest to rest by bottleneck
   assignment (the one reported), and the arrival bound on the reachability of
   :mod:`planner.bounds.reach` (an SOCP: imports cvxpy, so neither is loaded with this

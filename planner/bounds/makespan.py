@@ -5,7 +5,8 @@ reported), or merely arriving there, from rest or a moving state.
   time after which every UAV can hover at rest on a distinct slot, the bottleneck assignment
   of the per-pair closed forms :func:`planner.bounds.rest.rest_to_rest_steps`. This is what a
   plan and an execution report (``makespan_min_s``), since a barrier is up only once every UAV
-  hovers on its slot;
+  hovers on its slot; under a per-axis vehicle profile :func:`rest_makespan_profile` (pair
+  costs of :mod:`planner.bounds.per_axis`);
 - :func:`makespan_min` -- bottleneck assignment of the per-pair minimum *arrival* steps
   (within ``arrive_tol`` at any speed; weaker, but it also starts from moving states, for
   re-planning), on the reachability bounds of :mod:`planner.bounds.reach` (the exact SOCP
