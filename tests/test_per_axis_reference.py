@@ -253,6 +253,11 @@ def test_isotropic_reference_is_the_closed_form_trapezoid():
         assert cover[0] < longest[b] <= cover[1] * (1 + 1e-9)
         t = rest_to_rest_time(longest[b], v_max=v, a_max=a)
         assert t - DT <= K * DT < t + DT
+        # the progress is the running sum of those step speeds, normalised
+        caps = [min(j * a * DT, (K + 1 - j) * a * DT, v) for j in range(1, K + 1)]
+        np.testing.assert_allclose(ref.progress[b, :K + 1],
+                                   np.concatenate([[0.0], np.cumsum(caps)]) / sum(caps),
+                                   rtol=1e-12, atol=1e-15)
         # per UAV: the same scaling on its own line, as before
         p, _ = ref.state(0.5 * K * DT)
         frac = np.linalg.norm(p[b] - starts[b], axis=1) / np.linalg.norm(goals[b] - starts[b],
