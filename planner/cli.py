@@ -171,7 +171,7 @@ def add_vehicle_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--vehicle", metavar="NAME|FILE.toml", type=vehicle_arg, default=None,
         help=f"the vehicle's limits: a built-in profile ({', '.join(BUILTIN)}: the "
-             "autopilots' defaults, docs/model.md §3.6) or a TOML file with a [vehicle] "
+             "autopilots' stock parameters, docs/model.md §3.6) or a TOML file with a [vehicle] "
              "table; it goes into the scenario (and so into saved plans and results). "
              "Default: the scenario's, the paper's point mass of v_max, a_max")
 
