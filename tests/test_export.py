@@ -86,7 +86,10 @@ def exported(tmp_path_factory):
     origin = parse_origin(ORIGIN_TEXT)
     folder = tmp_path_factory.mktemp("export")
     result = fly_for_export(plan)
-    manifest = export_plan(plan, origin, folder, result=result)
+    # ArduPilot with absolute altitudes: row 0 of a .waypoints is the home, every altitude
+    # AMSL (tests/test_export_autopilot.py covers PX4 and relative altitudes)
+    manifest = export_plan(plan, origin, folder, result=result, firmware="ardupilot",
+                           altitude_frame="amsl")
     return plan, origin, folder, result, manifest
 
 
@@ -104,7 +107,7 @@ def test_plan_files_have_the_fields_qgroundcontrol_documents(exported):
         assert isinstance(doc["groundStation"], str) and doc["groundStation"]
         m = doc["mission"]
         assert m["version"] == 2
-        assert m["firmwareType"] == 12 and m["vehicleType"] == 2  # MAV_AUTOPILOT_PX4, quad
+        assert m["firmwareType"] == 3 and m["vehicleType"] == 2  # ARDUPILOTMEGA, quad
         assert 0 < m["cruiseSpeed"] <= Scenario().v_max and 0 < m["hoverSpeed"]
         assert m["globalPlanAltitudeMode"] == 2  # AltitudeModeAbsolute = MAV_FRAME_GLOBAL
         assert len(m["plannedHomePosition"]) == 3
@@ -123,10 +126,10 @@ def test_plan_files_have_the_fields_qgroundcontrol_documents(exported):
                 assert it["Altitude"] == it["params"][6]
         commands = [it["command"] for it in items]
         assert commands[0] == M.MAV_CMD_NAV_TAKEOFF
-        assert commands[-1] == M.MAV_CMD_NAV_LOITER_UNLIM
+        assert commands[-1] == M.MAV_CMD_NAV_LAND
         assert commands[-2] == M.MAV_CMD_NAV_WAYPOINT
         assert M.MAV_CMD_DO_CHANGE_SPEED in commands
-        assert set(commands) == {22, 178, 16, 17}
+        assert set(commands) == {22, 178, 16, 21}
 
 
 def test_waypoints_load_in_pymavlink_with_the_plan_items(exported):
@@ -150,11 +153,20 @@ def test_waypoints_load_in_pymavlink_with_the_plan_items(exported):
             np.testing.assert_allclose(got, want, rtol=0, atol=1e-9, equal_nan=True)
 
 
-def test_waypoints_back_in_local_metres_follow_the_plan(exported):
+def _csv(folder, i):
+    with open(folder / f"uav_{i:02d}_reference.csv") as fh:
+        reader = csv.reader(fh)
+        header = tuple(next(reader))
+        return header, np.array([[float(v) for v in row] for row in reader])
+
+
+def test_waypoints_back_in_local_metres_follow_the_flight(exported):
+    """Takeoff from the ground below the start to the start, waypoints on the timed
+    reference (the flight out, the hold on the slot, the flight back), landing below the
+    start."""
     from pymavlink import mavwp
 
     plan, origin, folder, _, _ = exported
-    sc = plan.scenario
     for i in range(plan.n):
         start = plan.starts[i]
         slot = plan.layout.slots_world[plan.assignment[i]]
@@ -163,51 +175,41 @@ def test_waypoints_back_in_local_metres_follow_the_plan(exported):
         wps = [loader.wp(k) for k in range(loader.count())]
         home = _to_local(origin, wps[0].x, wps[0].y, wps[0].z)
         np.testing.assert_allclose(home, [start[0], start[1], 0.0], atol=0.01)
-        nav = [w for w in wps[1:] if w.command != 178]
+        assert (wps[1].command, wps[-1].command) == (22, 21)
+        assert (wps[1].x, wps[1].y) == (wps[0].x, wps[0].y) == (wps[-1].x, wps[-1].y)
+        np.testing.assert_allclose(_to_local(origin, wps[1].x, wps[1].y, wps[1].z), start,
+                                   atol=0.01)
+        _, ref = _csv(folder, i)
+        nav = [w for w in wps[2:-1] if w.command == 16]
         local = _to_local(origin, *np.array([[w.x, w.y, w.z] for w in nav]).T)
-        np.testing.assert_allclose(local[0], start, atol=0.01)  # takeoff to the start
-        np.testing.assert_allclose(local[-1], slot, atol=0.01)  # loiter on the slot
-        np.testing.assert_allclose(local[-2], slot, atol=0.01)  # last waypoint on it
-        line = slot - start
-        s = (local - start) @ line / (line @ line)
-        off = np.linalg.norm(local - start - s[:, None] * line, axis=1)
-        assert off.max() < 0.01  # on the straight CAPT line
-        assert np.all(np.diff(s) >= -1e-9) and s[0] == pytest.approx(0, abs=1e-6)
-        # the commanded speeds reproduce the reference's timing and stay within its cruise
-        speed, t, prev = None, 0.0, local[0]
-        for w in wps[2:]:
-            if w.command == 178:
-                speed = w.param2
-                assert 0 < speed <= 0.9 * sc.v_max + 1e-9
-                continue
-            p = _to_local(origin, w.x, w.y, w.z)
-            t += np.linalg.norm(p - prev) / speed
-            prev = p
-        with open(folder / f"uav_{i:02d}_reference.csv") as fh:
-            rows = list(csv.DictReader(fh))
-        assert t == pytest.approx(float(rows[-1]["t"]), rel=1e-6)
+        gap = np.linalg.norm(local[:, None, :] - ref[None, :, 1:4], axis=-1).min(axis=1)
+        assert gap.max() < 0.01  # every waypoint is a point of the timed reference
+        on_slot = [w for w, p in zip(nav, local) if np.linalg.norm(p - slot) < 0.05]
+        assert on_slot and max(w.param1 for w in on_slot) >= plan.scenario.t_arrive - 25.0
+        np.testing.assert_allclose(local[-1], start, atol=0.01)  # back above the home
 
 
-def test_reference_csv_is_the_timed_line_within_the_reference_limits(exported):
+def test_reference_csv_is_the_flight_within_the_limits(exported):
     from planner.export.mission import CSV_COLUMNS
 
-    plan, origin, folder, _, _ = exported
+    plan, origin, folder, result, _ = exported
     sc = plan.scenario
+    tr = result.trajectory[:, 0]
     for i in range(plan.n):
-        with open(folder / f"uav_{i:02d}_reference.csv") as fh:
-            reader = csv.reader(fh)
-            assert tuple(next(reader)) == CSV_COLUMNS
-            a = np.array([[float(v) for v in row] for row in reader])
+        header, a = _csv(folder, i)
+        assert header == CSV_COLUMNS
         t, xyz, lla = a[:, 0], a[:, 1:4], a[:, 4:7]
         np.testing.assert_allclose(np.diff(t), sc.dt, atol=2e-3)
+        assert t[-1] >= sc.t_arrive + (len(tr) - 1) * sc.dt - 1e-6  # hold until the threat
+        np.testing.assert_allclose(xyz[:len(tr)], tr[:, i], atol=1e-5)  # the flight out
+        np.testing.assert_allclose(xyz[-len(tr):], tr[::-1, i], atol=1e-5)  # run backwards
         np.testing.assert_allclose(xyz[0], plan.starts[i], atol=1e-5)
-        np.testing.assert_allclose(xyz[-1], plan.layout.slots_world[plan.assignment[i]],
-                                   atol=1e-5)
+        np.testing.assert_allclose(xyz[-1], plan.starts[i], atol=1e-5)
         np.testing.assert_allclose(_to_local(origin, *lla.T), xyz, atol=1e-3)
         v = np.diff(xyz, axis=0) / sc.dt
-        assert np.linalg.norm(v, axis=1).max() <= 0.9 * sc.v_max * (1 + 1e-6)
+        assert np.linalg.norm(v, axis=1).max() <= sc.v_max * (1 + 1e-5)
         dv = np.diff(np.concatenate([np.zeros((1, 3)), v, np.zeros((1, 3))]), axis=0)
-        assert np.linalg.norm(dv, axis=1).max() / sc.dt <= 0.75 * sc.a_max * (1 + 1e-4)
+        assert np.linalg.norm(dv, axis=1).max() / sc.dt <= sc.a_max * (1 + 1e-3)
 
 
 def test_report_minimum_separation_equals_the_executors(exported):

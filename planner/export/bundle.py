@@ -1,14 +1,19 @@
 """The export folder of ``planner.solve --export DIR --origin LAT,LON,ALT`` (docs/model.md
 §11).
 
-For a plan of ``n`` UAVs, ``DIR`` receives, with ``ii`` the UAV index (zero-padded):
+For ``n`` UAVs (a plan's, :func:`export_plan`, or a ground mission's, :func:`export_mission`),
+``DIR`` receives, with ``ii`` the UAV index (zero-padded):
 
-- ``uav_ii.plan`` — QGroundControl plan; ``uav_ii.waypoints`` — ``QGC WPL 110`` mission;
-  ``uav_ii_reference.csv`` — the timed reference (:mod:`planner.export.mission`);
-- ``report.md`` and ``report.png`` — the validation of the plan's flight through the
-  executor (:mod:`planner.export.report`);
-- ``export.json`` — the manifest: origin, layout, seed, the validation numbers and every
-  file written. It is written last, so a folder with a manifest holds a complete export.
+- ``uav_ii.plan`` — QGroundControl plan; ``uav_ii.waypoints`` — ``QGC WPL 110`` mission
+  (:mod:`planner.export.formats`, items by :mod:`planner.export.mission`);
+  ``uav_ii_reference.csv`` — the timed reference, the whole timeline of that UAV
+  (:mod:`planner.export.timeline`);
+- ``report.md``, ``report.png`` and ``mission.png`` — the validation of the flight through
+  the executor (:mod:`planner.export.report`) and the checks of the whole mission from its
+  timeline and items (:mod:`planner.export.audit`);
+- ``export.json`` — the manifest: origin, layout, seed, firmware, altitude frame, phases,
+  the checks and every file written. It is written last, so a folder with a manifest holds
+  a complete export.
 
 A folder is written only if it is new, empty, or holds an earlier export (its
 ``export.json``): the files of that earlier export are then replaced, and those the new one
@@ -23,7 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["MANIFEST", "EXPORT_FORMAT", "check_export_dir", "export_plan", "fly_for_export"]
+__all__ = ["MANIFEST", "EXPORT_FORMAT", "check_export_dir", "export_plan", "export_mission",
+           "fly_for_export"]
 
 MANIFEST = "export.json"
 EXPORT_FORMAT = "swarmbarrier-export/1"
@@ -71,8 +77,11 @@ def fly_for_export(plan, *, record: bool = True):
 
 
 def export_plan(plan, origin, directory, *, result=None, waypoint_interval_s: float = 1.0,
-                label: str | None = None) -> dict:
-    """Write the export folder of ``plan`` placed at ``origin`` (module docstring).
+                label: str | None = None, firmware: str = "px4",
+                altitude_frame: str = "relative", ceiling: float | None = None,
+                hold_s: float = 0.0) -> dict:
+    """Write the export folder of ``plan`` placed at ``origin`` (module docstring): its
+    timeline (:func:`planner.export.timeline.plan_timeline`, mid-air starts).
 
     Parameters
     ----------
@@ -81,53 +90,101 @@ def export_plan(plan, origin, directory, *, result=None, waypoint_interval_s: fl
     directory : path of the folder (checked by :func:`check_export_dir`)
     result : RunResult, optional — trial 0 of the plan flown with ``record=True``
         (:func:`fly_for_export`); flown here if omitted
-    waypoint_interval_s : float, s — reference time between two waypoints
+    waypoint_interval_s : float, s — timeline time between two waypoints
     label : str — the plan's name in the report (default: its layout method)
+    firmware : "px4" or "ardupilot"; altitude_frame : "relative" or "amsl"
+    ceiling : float, m, optional — the highest altitude the report accepts
+    hold_s : float, s — hold on the slots this long after the threat's arrival
 
     Returns the manifest (also written as ``export.json``).
     """
-    from planner.executor.reference import SPEED_FRACTION
-    from planner.export.mission import (
-        plan_document,
-        reference_csv,
-        uav_missions,
-        waypoints_text,
-    )
-    from planner.export.report import plot_validation, report_markdown, validate_flight
-    from planner.io import write_json, write_text
+    from planner.export.report import validate_flight
+    from planner.export.timeline import plan_timeline
 
     folder = check_export_dir(directory, "directory")
-    previous = _previous_files(folder) if folder.is_dir() else None
-    missions = uav_missions(plan, origin, waypoint_interval_s=waypoint_interval_s)
     if result is None:
         result = fly_for_export(plan)
     elif result.trajectory is None or not np.array_equal(result.start[0], plan.starts):
         raise ValueError("result must be trial 0 of the plan flown with record=True "
                          "(fly_for_export)")
+    timeline = plan_timeline(plan, result, hold_s=hold_s)
     val = validate_flight(result, 0)  # before any file: a failure leaves the folder as it was
-    sc = plan.scenario
     label = label or plan.layout.method.value
-    width = max(2, len(str(plan.n - 1)))
-    cruise = SPEED_FRACTION * sc.v_max
+    return _write_export(folder, timeline, val, origin, label=label, seed=plan.seed,
+                         slot_xyz=plan.layout.slots_world[plan.assignment],
+                         settings=dict(firmware=firmware, altitude_frame=altitude_frame,
+                                       waypoint_interval_s=waypoint_interval_s),
+                         ceiling=ceiling, extra={"hold_s": hold_s})
+
+
+def export_mission(result, origin, directory, *, waypoint_interval_s: float = 1.0,
+                   label: str | None = None, firmware: str = "px4",
+                   altitude_frame: str = "relative", ceiling: float | None = None) -> dict:
+    """Write the export folder of a ground mission flown end to end (``result``, a
+    :class:`planner.mission.MissionResult`): every UAV from its pad to its landing on it
+    (:func:`planner.export.timeline.mission_timeline`). Parameters as :func:`export_plan`.
+    Returns the manifest."""
+    from planner.export.report import validate_flight
+    from planner.export.timeline import mission_timeline
+
+    folder = check_export_dir(directory, "directory")
+    timeline = mission_timeline(result)
+    val = validate_flight(result.run_result(), 0)
+    m = result.mission
+    label = label or m.plan.layout.method.value
+    return _write_export(folder, timeline, val, origin, label=label, seed=m.plan.seed,
+                         slot_xyz=m.slots,
+                         settings=dict(firmware=firmware, altitude_frame=altitude_frame,
+                                       waypoint_interval_s=waypoint_interval_s),
+                         ceiling=ceiling, extra={"mission": result.to_dict()})
+
+
+def _write_export(folder: Path, timeline, val, origin, *, label: str, seed: int, slot_xyz,
+                  settings: dict, ceiling, extra: dict) -> dict:
+    """Missions from ``timeline``, checked (:func:`planner.export.audit.audit_mission`), then
+    every file, the manifest last."""
+    from planner.export.audit import audit_mission, audit_rows
+    from planner.export.formats import plan_document, reference_csv, waypoints_text
+    from planner.export.mission import uav_missions
+    from planner.export.report import plot_mission, plot_validation, report_markdown
+    from planner.io import write_json, write_text
+
+    previous = _previous_files(folder) if folder.is_dir() else None
+    missions = uav_missions(timeline, origin, **settings)
+    audit = audit_mission(timeline, missions, ceiling=ceiling)
+    width = max(2, len(str(timeline.n - 1)))
     files = []
     folder.mkdir(parents=True, exist_ok=True)
     for m in missions:
         stem = f"uav_{m.uav:0{width}d}"
+        cruise = max(m.commanded_speeds, default=m.speed_cap)
         write_json(folder / f"{stem}.plan",
                    plan_document(m, cruise_speed=cruise, hover_speed=cruise))
         write_text(folder / f"{stem}.waypoints", waypoints_text(m))
         write_text(folder / f"{stem}_reference.csv", reference_csv(m))
         files += [f"{stem}.plan", f"{stem}.waypoints", f"{stem}_reference.csv"]
-    title = f"Validation: planned {label}, N = {plan.n}, seed {plan.seed}"
+    title = f"Validation: planned {label}, N = {timeline.n}, seed {seed}"
     plot_validation(val, folder / "report.png", title=title)
+    plot_mission(audit, folder / "mission.png", title=f"Whole mission: {label}, "
+                 f"N = {timeline.n}, seed {seed}", profile=timeline.profile)
     write_text(folder / "report.md",
-               report_markdown(val, missions, title=title, origin=origin, figure="report.png"))
-    files += ["report.md", "report.png"]
+               report_markdown(val, missions, title=title, origin=origin, figure="report.png",
+                               slot_xyz=slot_xyz,
+                               extra=["", "![mission](mission.png)", "", *audit_rows(audit)]))
+    files += ["report.md", "report.png", "mission.png"]
+    frame = settings["altitude_frame"]
     manifest = {"format": EXPORT_FORMAT, "origin": origin.to_dict(), "layout": label,
-                "n": plan.n, "seed": plan.seed, "waypoint_interval_s": waypoint_interval_s,
-                "frame": "MAV_FRAME_GLOBAL (0): absolute altitude in the datum of the "
-                         "origin's ALT; DO_CHANGE_SPEED in MAV_FRAME_MISSION (2)",
-                "validation": val.to_dict(), "files": files}
+                "n": timeline.n, "seed": seed,
+                "waypoint_interval_s": settings["waypoint_interval_s"],
+                "firmware": settings["firmware"], "altitude_frame": frame,
+                "frame": ("MAV_FRAME_GLOBAL_RELATIVE_ALT (3): altitude above each UAV's home"
+                          if frame == "relative" else "MAV_FRAME_GLOBAL (0): absolute "
+                          "altitude in the datum of the origin's ALT")
+                + "; commands without a position in MAV_FRAME_MISSION (2)",
+                "dt_s": timeline.dt, "ground": timeline.ground,
+                "d_safe_m": timeline.d_safe, "vehicle": timeline.profile.name,
+                "phases": audit.phases, "mission_checks": audit.to_dict(),
+                "validation": val.to_dict(), **extra, "files": files}
     for stale in sorted(set(previous or ()) - set(files) - {MANIFEST}):
         (folder / stale).unlink(missing_ok=True)
     write_json(folder / MANIFEST, manifest)

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["FlightValidation", "validate_flight", "report_markdown", "plot_validation",
-           "validation_figure"]
+           "plot_mission", "validation_figure"]
 
 
 @dataclass(frozen=True)
@@ -139,8 +139,10 @@ def _ok(good) -> str:
 
 
 def report_markdown(val: FlightValidation, missions, *, title: str, origin,
-                    figure: str | None = None) -> str:
-    """The Markdown report: the checks against the limits, then one row per UAV."""
+                    figure: str | None = None, slot_xyz=None, extra=None) -> str:
+    """The Markdown report: the checks against the limits, one row per UAV (its slot from
+    ``slot_xyz`` ``(n, 3)``, else where its timed reference ends), then the ``extra``
+    lines."""
     lim, ex = val.limits, val.executor
     last = np.nanmax(val.arrival_s) if np.any(np.isfinite(val.arrival_s)) else math.nan
     lines = [f"# {title}", "",
@@ -173,9 +175,13 @@ def report_markdown(val: FlightValidation, missions, *, title: str, origin,
               "| UAV | slot | start x, y, z [m] | slot x, y, z [m] | slot lat, lon [deg] | "
               "slot alt [m] | on slot [s] | margin to threat [s] | mission items |",
               "|---|---|---|---|---|---|---|---|---|"]
+    from planner.export.geo import enu_to_geodetic
+
     for m in missions:
         a = val.arrival_s[m.uav]
-        s, g, lla = m.xyz[0], m.xyz[-1], m.lla[-1]
+        s = m.xyz[0]
+        g = m.xyz[-1] if slot_xyz is None else np.asarray(slot_xyz[m.uav], dtype=float)
+        lla = m.lla[-1] if slot_xyz is None else enu_to_geodetic(origin, g)
         lines.append(f"| {m.uav} | {m.slot} | {s[0]:.2f}, {s[1]:.2f}, {s[2]:.2f} | "
                      f"{g[0]:.2f}, {g[1]:.2f}, {g[2]:.2f} | {lla[0]:.7f}, {lla[1]:.7f} | "
                      f"{lla[2]:.2f} | {_f(float(a), '.2f')} | "
@@ -184,12 +190,24 @@ def report_markdown(val: FlightValidation, missions, *, title: str, origin,
               "segments between recorded positions), speed and acceleration are "
               "|x_{k+1} - x_k| / dt and |v_{k+1} - v_k| / dt from rest; the reference CSVs "
               "hold the timed reference each mission's waypoints sample."]
+    lines += list(extra or ())
     return "\n".join(lines) + "\n"
 
 
 def plot_validation(val: FlightValidation, path, *, title: str) -> None:
     """A PNG of the checks over time and the arrivals against the threat's
     (:func:`validation_figure`)."""
+    _save_png(lambda: validation_figure(val, title=title), path)
+
+
+def plot_mission(audit, path, *, title: str, profile) -> None:
+    """A PNG of the whole mission over time (:func:`planner.export.audit.mission_figure`)."""
+    from planner.export.audit import mission_figure
+
+    _save_png(lambda: mission_figure(audit, title=title, profile=profile), path)
+
+
+def _save_png(make, path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -197,7 +215,7 @@ def plot_validation(val: FlightValidation, path, *, title: str) -> None:
 
     from planner.io import atomic_write
 
-    fig = validation_figure(val, title=title)
+    fig = make()
 
     def write(tmp):
         fig.savefig(tmp, dpi=110, format="png")
