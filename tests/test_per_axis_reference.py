@@ -327,3 +327,16 @@ def test_zero_lines_rest_at_once_under_a_profile():
     p, v = ref.state(0.0)
     np.testing.assert_array_equal(p, s)
     assert not np.any(v)
+
+
+def test_per_axis_bounds_name_bad_input():
+    with pytest.raises(ValueError, match="distance"):
+        stroke_steps(-1.0, dt=DT, v_max=1.0, a_accel=1.0, a_brake=1.0)
+    with pytest.raises(ValueError, match="a_brake"):
+        stroke_steps(1.0, dt=DT, v_max=1.0, a_accel=1.0, a_brake=0.0)
+    with pytest.raises(ValueError, match="displacement"):
+        rest_to_rest_steps_profile([[1.0, np.nan, 0.0]], dt=DT, profile=point_mass())
+    prof = VehicleProfile("p", 10.0, 3.0, 2.0, 3.0, 3.0, 2.0)
+    with pytest.raises(ValueError, match="slots"):
+        rest_makespan_profile(np.zeros((3, 3)), np.zeros((2, 3)), dt=DT, profile=prof,
+                              arrive_tol=0.1)

@@ -51,6 +51,13 @@ def stroke_sum(k, q_accel, q_brake, v):
     return _ramp_sum(j0, qa, v) + _ramp_sum(k - j0, qb, v)
 
 
+def _check_limits(**limits) -> None:
+    for name, value in limits.items():
+        arr = checks.finite_array(name, value)
+        if np.any(arr <= 0):
+            raise ValueError(f"{name} must be > 0, got {value!r}")
+
+
 def stroke_distance(steps, *, dt: float, v_max, a_accel, a_brake):
     """Largest distance [m] a 1-D run covers in ``steps`` steps from rest and is at rest one
     step later, when its speed is at most ``v_max`` and grows by at most ``a_accel dt`` and
@@ -64,10 +71,7 @@ def stroke_distance(steps, *, dt: float, v_max, a_accel, a_brake):
     k = np.asarray(steps)
     if not np.issubdtype(k.dtype, np.integer) or np.any(k < 0):
         raise ValueError("steps must be integers >= 0")
-    for name, value in (("v_max", v_max), ("a_accel", a_accel), ("a_brake", a_brake)):
-        arr = checks.finite_array(name, value)
-        if np.any(arr <= 0):
-            raise ValueError(f"{name} must be > 0")
+    _check_limits(v_max=v_max, a_accel=a_accel, a_brake=a_brake)
     r = dt * stroke_sum(k, np.asarray(a_accel, float) * dt, np.asarray(a_brake, float) * dt,
                         np.asarray(v_max, float))
     return float(r) if np.ndim(r) == 0 else r
@@ -78,7 +82,12 @@ def stroke_steps(distance, *, dt: float, v_max, a_accel, a_brake, arrive_tol=0.0
     :data:`planner.bounds.rest.TIE_TOLERANCE_M` count as reached), elementwise; int64 of the
     broadcast shape. ``stroke_distance`` is nondecreasing in ``k`` (every cap of ``k + 1``
     steps is at least the one of ``k``), so a bisection over ``k`` is exact."""
-    d = np.asarray(distance, dtype=float)
+    checks.positive("dt", dt)
+    checks.positive("arrive_tol", arrive_tol, allow_zero=True)
+    d = checks.finite_array("distance", distance)
+    if np.any(d < 0):
+        raise ValueError("distance must be >= 0")
+    _check_limits(v_max=v_max, a_accel=a_accel, a_brake=a_brake)
     v = np.asarray(v_max, dtype=float)
     qa, qb = np.asarray(a_accel, dtype=float) * dt, np.asarray(a_brake, dtype=float) * dt
     need = np.maximum(d - arrive_tol - TIE_TOLERANCE_M, 0.0)
