@@ -152,7 +152,8 @@ def _parser() -> Parser:
     add_vehicle_option(p)
     p.add_argument("--plan", metavar="PLAN.json", default=None,
                    help="fly a plan saved by planner.solve --save-plan (its scenario, slots "
-                        "and seed)")
+                        "and seed), or a mission saved with --launch: every phase from the "
+                        "pads to the pads, once")
     p.add_argument("--horizon", type=positive_float, default=None,
                    help="simulated time [s] (default: until the threat reaches the plane)")
     p.add_argument("--json", metavar="PATH", help="write the results as JSON ('-' = stdout)")
@@ -237,6 +238,11 @@ def _main(args) -> int:
     output_path("--html", args.html)
     if args.html is not None and not args.html.lower().endswith((".html", ".htm")):
         raise UsageError(f"--html {args.html!r} must end in .html or .htm")
+    if args.plan:
+        from planner.mission.commands import is_mission_file
+
+        if is_mission_file(args.plan):
+            return _fly_mission(args)
     scenario, n, seed, slots, algorithm, plan_method = _inputs(args)
     if slots is not None and algorithm is not None and algorithm not in (
             "hybrid", "planned-compact", "planned-hex"):
@@ -281,6 +287,22 @@ def _main(args) -> int:
 
         write_html(result, args.html, title=f"{doc['algorithm']}, N = {n}, seed {seed}, "
                    "trial 0")
+        print(f"view: {args.html}", file=sys.stderr)
+    return 0
+
+
+def _fly_mission(args) -> int:
+    """``--plan mission.json``: the saved ground-to-ground mission, every phase
+    (:func:`planner.mission.commands.simulate_mission`)."""
+    from planner.mission.commands import simulate_mission, write_mission_html
+
+    result, doc, text = simulate_mission(args)
+    emit(args.json, doc, lambda: text)
+    if args.save_trajectory:
+        save_trajectory(result.run_result(), args.save_trajectory)
+        print(f"trajectory: {args.save_trajectory}", file=sys.stderr)
+    if args.html:
+        write_mission_html(result, args.html, f"mission, N = {result.mission.n}")
         print(f"view: {args.html}", file=sys.stderr)
     return 0
 

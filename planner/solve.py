@@ -32,6 +32,9 @@ def _main(args) -> int:
     checked_outputs(args)
     sc = scenario_from(args, min_altitude=args.min_altitude)
     checked_work(args, sc)
+    from planner.mission.commands import launch_site
+
+    site = launch_site(args, sc)  # the pads checked before any work
     from planner.layouts.nlp import NlpFailure
     from planner.layouts.search import SearchBudget
     from planner.plans import study_layouts
@@ -52,8 +55,15 @@ def _main(args) -> int:
     doc = study.to_dict()  # bounds carry makespan_exact/_method as study_layouts computed them
     if args.simulate:
         doc["simulation"] = _simulate(study, args.trials)
+    mission = None
+    if site is not None:
+        from planner.mission.commands import solve_mission
+
+        plan = study.plan(_plan_method(args, study, "--launch"))
+        mission = solve_mission(args, plan, site, fly=bool(args.simulate or args.export))
+        doc["mission"] = mission[2]
     doc["wall_s"] = time.perf_counter() - t0
-    _write(args, study, doc)
+    _write(args, study, doc, mission)
     return 0
 
 
@@ -124,20 +134,44 @@ def _plan_method(args, study, option: str) -> str:
     return method
 
 
-def _write(args, study, doc: dict) -> None:
+def _write(args, study, doc: dict, mission=None) -> None:
+    """Write the outputs; ``mission``: ``(Mission, MissionResult or None, doc)`` with
+    --launch."""
     emit(args.json, doc,
          lambda: f"{format_report(doc)}\n\n(wall time {doc['wall_s']:.1f} s)")
-    if args.save_plan:
+    if mission is not None:
+        _write_mission(args, *mission[:2])
+    elif args.save_plan:
         method = _plan_method(args, study, "--save-plan")
         study.plan(method).save(args.save_plan)
         print(f"plan ({method}): {args.save_plan}", file=sys.stderr)
-    if args.export is not None or args.html is not None:
+    if mission is None and (args.export is not None or args.html is not None):
         _write_flight(args, study)
     if args.plot:
         from analysis.figures.layouts import plot_layouts
 
         plot_layouts(study.scenario, study.layouts, args.plot)
         print(f"figure: {args.plot}", file=sys.stderr)
+
+
+def _write_mission(args, mission, flown) -> None:
+    """--save-plan, --export and --html of a mission (--launch)."""
+    method = mission.plan.layout.method.value
+    if args.save_plan:
+        mission.save(args.save_plan)
+        print(f"mission ({method}): {args.save_plan}", file=sys.stderr)
+    if args.export is not None:
+        from planner.export.bundle import export_mission
+
+        man = export_mission(flown, args.origin, args.export, label=method,
+                             **_export_settings(args))
+        _export_line(args, method, man)
+    if args.html is not None:
+        from planner.mission.commands import write_mission_html
+
+        write_mission_html(flown, args.html, f"mission {method}, N = {mission.n}, seed "
+                           f"{mission.plan.seed}")
+        print(f"view ({method}): {args.html}", file=sys.stderr)
 
 
 def _write_flight(args, study) -> None:
@@ -148,18 +182,31 @@ def _write_flight(args, study) -> None:
     plan = study.plan(method)
     result = fly_for_export(plan)
     if args.export is not None:
-        man = export_plan(plan, args.origin, args.export, result=result, label=method)
-        v = man["validation"]
-        print(f"export ({method}): {args.export}: {plan.n} .plan, {plan.n} .waypoints, "
-              f"{plan.n} reference CSVs, report.md/.png; minimum separation "
-              f"{v['min_separation_m']:.4f} m, max speed {v['max_speed_mps']:.2f} m/s",
-              file=sys.stderr)
+        man = export_plan(plan, args.origin, args.export, result=result, label=method,
+                          **_export_settings(args))
+        _export_line(args, method, man)
     if args.html is not None:
         from planner.export.html import write_html
 
         write_html(result, args.html,
                    title=f"planned {method}, N = {plan.n}, seed {plan.seed}, trial 0")
         print(f"view ({method}): {args.html}", file=sys.stderr)
+
+
+def _export_settings(args) -> dict:
+    """--firmware, --altitude-frame and --ceiling for the export."""
+    return {"firmware": args.firmware or "px4",
+            "altitude_frame": args.altitude_frame or "relative", "ceiling": args.ceiling}
+
+
+def _export_line(args, method: str, man: dict) -> None:
+    c = man["mission_checks"]
+    n = man["n"]
+    print(f"export ({method}, {man['firmware']}, altitudes {man['altitude_frame']}): "
+          f"{args.export}: {n} .plan, {n} .waypoints, {n} reference CSVs, report.md; "
+          f"minimum separation {c['min_separation_m']:.4f} m over {c['mission_s']:.1f} s, "
+          f"fastest commanded speed {c['commanded_speed_max_mps']:.2f} m/s "
+          f"(cap {c['speed_cap_mps']:g})", file=sys.stderr)
 
 
 def _fmt(v, spec=".2f"):
@@ -179,6 +226,10 @@ def format_report(doc: dict) -> str:
     lines += _bound_lines(doc)
     if doc.get("simulation"):
         lines += _simulation_lines(doc["simulation"], doc["seed"])
+    if doc.get("mission"):
+        from planner.mission.commands import mission_lines
+
+        lines += mission_lines(doc["mission"])
     return "\n".join(lines)
 
 

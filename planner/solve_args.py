@@ -9,9 +9,10 @@ import re
 from planner.cli import (Parser, UsageError, add_force_option, add_scenario_option,
                          add_vehicle_option, nonnegative_float, nonnegative_int, output_path,
                          positive_float, positive_int)
+from planner.export.mavlink import ALTITUDE_FRAMES, FIRMWARES
 
-__all__ = ["METHODS", "build_parser", "origin_arg", "negative_origin", "checked_outputs",
-           "checked_work"]
+__all__ = ["METHODS", "build_parser", "origin_arg", "launch_arg", "negative_origin",
+           "checked_outputs", "checked_work"]
 
 #: The layout methods, in the order computed (:class:`planner.layouts.base.Method` values).
 METHODS = ("grid", "hex", "compact", "capture")
@@ -55,9 +56,10 @@ def build_parser() -> Parser:
     p.add_argument("--export", metavar="DIR", default=None,
                    help="write the plan-method layout's flight-stack files to DIR (needs "
                         "--origin): per UAV a QGroundControl .plan, a QGC WPL 110 "
-                        ".waypoints and its timed reference CSV (t, x, y, z, lat, lon, alt), "
-                        "and report.md/report.png validating its flight through the "
-                        "executor (trial 0 of --seed), export.json last. DIR must be new, "
+                        ".waypoints and its timed reference CSV (t, x, y, z, lat, lon, alt) "
+                        "of the whole flight (with --launch: from its pad to its landing), "
+                        "and report.md/report.png/mission.png validating the flight through "
+                        "the executor and the whole mission, export.json last. DIR must be new, "
                         "empty, or hold an earlier export: that export's files are replaced "
                         "(and ones the new export does not write removed); any other "
                         "non-empty folder is refused before any work")
@@ -66,11 +68,46 @@ def build_parser() -> Parser:
                         "local frame's origin (x east, y north, z up; the ground z = 0 "
                         "passes through it), e.g. 47.397742,8.545594,488 or "
                         "-33.8568,151.2153,5; for --export")
+    p.add_argument("--firmware", choices=FIRMWARES, default=None,
+                   help="with --export: the autopilot the missions are for (firmwareType, "
+                        "row 0 of the .waypoints, its speed and takeoff rules; default px4)")
+    p.add_argument("--altitude-frame", choices=ALTITUDE_FRAMES, default=None,
+                   help="with --export: 'relative' (default) writes altitudes above each "
+                        "UAV's home (MAV_FRAME_GLOBAL_RELATIVE_ALT), 'amsl' absolute ones in "
+                        "the datum of --origin ALT (MAV_FRAME_GLOBAL)")
+    p.add_argument("--ceiling", metavar="M", type=positive_float, default=None,
+                   help="with --export: the highest altitude [m above the ground] the "
+                        "report accepts (default: not checked)")
     p.add_argument("--html", metavar="FILE.html", default=None,
                    help="with --simulate: write a self-contained interactive 3D page "
                         "(plotly, no network) of the plan-method layout's flight, trial 0")
+    p.add_argument("--launch", metavar="grid[:SPACING]|FILE.csv", type=launch_arg,
+                   default=None,
+                   help="fly a ground-to-ground mission from launch pads instead of mid-air "
+                        "starts: 'grid' (pads 3 m apart on the ground below the start box), "
+                        "'grid:SPACING' [m], or a CSV file of pads with a header x,y[,z] "
+                        "(local, m) or lat,lon[,alt] (needs --origin); pads closer than the "
+                        "spacing (3 m for a file), off the ground or fewer than --n are "
+                        "refused. Takeoff, transit, hold, return and landing (planner.mission); "
+                        "--save-plan then writes the mission, which planner.simulate --plan "
+                        "flies")
+    p.add_argument("--hold", metavar="S", type=nonnegative_float, default=None,
+                   help="with --launch: hold the barrier this long [s] after the threat's "
+                        "arrival before returning (default 0)")
     add_force_option(p)
     return p
+
+
+def launch_arg(text: str):
+    """argparse type of ``--launch``: :func:`planner.mission.pads.parse_launch`."""
+    import argparse
+
+    from planner.mission.pads import parse_launch
+
+    try:
+        return parse_launch(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def origin_arg(text: str):
@@ -119,8 +156,14 @@ def checked_outputs(args) -> None:
                              "origin lies on WGS-84)")
         output_path("--export", args.export, directory=True)
         check_export_dir(args.export, "--export")
-    elif args.origin is not None:
+    elif args.origin is not None and getattr(args.launch, "kind", None) != "file":
         raise UsageError("--origin places the export on WGS-84: give it with --export DIR")
+    for option in ("firmware", "altitude_frame", "ceiling"):
+        if getattr(args, option, None) is not None and args.export is None:
+            raise UsageError(f"--{option.replace('_', '-')} is a setting of the export: give "
+                             "it with --export DIR")
+    if args.hold is not None and args.launch is None:
+        raise UsageError("--hold is the hold of a mission: give it with --launch")
     if args.html is not None:
         if not args.simulate:
             raise UsageError("--html needs --simulate (the page shows the simulated flight)")

@@ -123,7 +123,9 @@ class MissionResult:
     phases : tuple of PhaseReport — in flight order, contiguous (``end_step`` of one is the
         ``start_step`` of the next)
     trajectory : (K + 1, n, 3) float, m — every UAV's flown position every ``dt``
-    barrier_s : float, s — when every UAV was first at rest on its slot (inf: never)
+    barrier_s : float, s — when the barrier was up: the first step at which every UAV had
+        been at rest on its slot for a whole step (the executor's ``hover_step``, as the
+        ``last_hover_s`` metric counts it); inf: never
     """
 
     mission: object
