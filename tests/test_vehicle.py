@@ -22,8 +22,10 @@ from planner.model.vehicle import (BUILTIN, LIMITS, VehicleProfile, profile_from
 PX4 = {"MPC_XY_VEL_MAX": ("v_xy", 12.0, "m/s"), "MPC_Z_VEL_MAX_UP": ("v_up", 3.0, "m/s"),
        "MPC_Z_VEL_MAX_DN": ("v_down", 1.5, "m/s"), "MPC_ACC_HOR": ("a_xy", 3.0, "m/s^2"),
        "MPC_ACC_UP_MAX": ("a_up", 4.0, "m/s^2"), "MPC_ACC_DOWN_MAX": ("a_down", 3.0, "m/s^2"),
-       "MPC_JERK_AUTO": ("jerk", 4.0, "m/s^3"), "NAV_ACC_RAD": ("acceptance_radius", 10.0, "m"),
-       "MIS_TAKEOFF_ALT": ("min_takeoff_altitude", 2.5, "m")}
+       "MPC_JERK_AUTO": ("jerk", 4.0, "m/s^3"),
+       "NAV_ACC_RAD (rc.mc_defaults)": ("acceptance_radius", 2.0, "m")}
+#: MIS_TAKEOFF_ALT is 2.5 m; PX4's earlier mission checks refuse a takeoff below NAV_ACC_RAD + 1 m.
+PX4_MIS_TAKEOFF_ALT, PX4_TAKEOFF_MARGIN = 2.5, 1.0
 #: ArduCopter: parameter -> (fields, default, unit as the firmware states it).
 ARDUPILOT = {"WPNAV_SPEED": (("v_xy",), 1000, "cm/s"),
              "WPNAV_SPEED_UP": (("v_up",), 250, "cm/s"),
@@ -41,6 +43,8 @@ def test_px4_builtin_is_the_cited_defaults():
     p = BUILTIN["px4-multicopter"]
     for param, (field, value, unit) in PX4.items():
         assert getattr(p, field) == pytest.approx(value * TO_SI[unit], rel=1e-15), param
+    assert p.min_takeoff_altitude == max(PX4_MIS_TAKEOFF_ALT,
+                                         p.acceptance_radius + PX4_TAKEOFF_MARGIN)
     assert not p.isotropic
 
 

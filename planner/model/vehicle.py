@@ -110,8 +110,9 @@ BUILTIN: dict[str, VehicleProfile] = {
         a_up=4.0,  # MPC_ACC_UP_MAX [m/s^2]
         a_down=3.0,  # MPC_ACC_DOWN_MAX [m/s^2]
         jerk=4.0,  # MPC_JERK_AUTO [m/s^3]
-        min_takeoff_altitude=2.5,  # MIS_TAKEOFF_ALT [m]
-        acceptance_radius=10.0),  # NAV_ACC_RAD [m]
+        # MIS_TAKEOFF_ALT 2.5 m; earlier mission checks refuse a takeoff below NAV_ACC_RAD + 1 m
+        min_takeoff_altitude=max(2.5, 2.0 + 1.0),
+        acceptance_radius=2.0),  # NAV_ACC_RAD, a multicopter's (rc.mc_defaults) [m]
     "ardupilot-copter": VehicleProfile(
         "ardupilot-copter",
         v_xy=1000 / 100,  # WPNAV_SPEED 1000 cm/s
