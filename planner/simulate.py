@@ -27,9 +27,12 @@ _ALGORITHMS = ("pure-apf", "pure-pso", "ipso", "hybrid", "hybrid-unfiltered", "p
 
 #: Arrays of a ``--save-trajectory`` file (``numpy.load``): ``positions`` (steps + 1, batch,
 #: n, 3) m, ``dt`` s, ``slot`` (batch, n, 3) m (NaN: none assigned), ``hover_step`` and
-#: ``status`` (batch, n), and the limits the flight was flown under.
+#: ``status`` (batch, n), and the limits the flight was flown under: ``vehicle_limits`` are the
+#: profile's ``v_xy, v_up, v_down, a_xy, a_up, a_down`` (:data:`planner.model.vehicle.LIMITS`),
+#: 3-D norms when ``vehicle_isotropic``.
 TRAJECTORY_KEYS = ("positions", "dt", "slot", "hover_step", "status", "v_max", "a_max",
-                   "ground_clearance", "arrive_tolerance", "safety_filter")
+                   "ground_clearance", "arrive_tolerance", "safety_filter", "vehicle_limits",
+                   "vehicle_isotropic")
 
 
 def save_trajectory(result, path):
@@ -39,6 +42,7 @@ def save_trajectory(result, path):
     import numpy as np
 
     from planner.io import atomic_write
+    from planner.model.vehicle import LIMITS
 
     if result.trajectory is None:
         raise ValueError("save_trajectory needs a run with record=True (no trajectory kept)")
@@ -48,7 +52,9 @@ def save_trajectory(result, path):
                   v_max=np.float64(sc.v_max), a_max=np.float64(sc.a_max),
                   ground_clearance=np.float64(sc.ground_clearance),
                   arrive_tolerance=np.float64(sc.arrive_tolerance),
-                  safety_filter=np.bool_(result.safety))
+                  safety_filter=np.bool_(result.safety),
+                  vehicle_limits=np.array([getattr(sc.profile, k) for k in LIMITS]),
+                  vehicle_isotropic=np.bool_(sc.profile.isotropic))
 
     def write(tmp):
         with open(tmp, "wb") as fh:  # a file object: savez must not append its own ".npz"

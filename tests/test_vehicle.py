@@ -322,3 +322,19 @@ def test_default_scenario_keeps_no_per_axis_audit():
     res = run(Scenario(), 4, trial_rngs(0, 4, 1), horizon_s=1.0, kernel="numpy")
     assert res.axis_audit is None and "axis_audit" not in res.to_dict()
     assert audit.axis_report(res) is None
+
+
+def test_saved_trajectory_audits_per_axis_from_the_file_alone(tmp_path):
+    """``--save-trajectory`` under a vehicle: the file holds the profile's limits, and the
+    per-axis maxima recomputed from its positions alone stay within them."""
+    path = tmp_path / "t.npz"
+    assert simulate.main(["--n", "6", "--trials", "2", "--algorithm", "planned-hex",
+                          "--vehicle", "px4-multicopter", "--save-trajectory", str(path)]) == 0
+    with np.load(path) as z:
+        pos, dt = z["positions"], float(z["dt"])
+        limits, isotropic = z["vehicle_limits"], bool(z["vehicle_isotropic"])
+    px4 = BUILTIN["px4-multicopter"]
+    assert list(limits) == [getattr(px4, k) for k in LIMITS] and not isotropic
+    got = _recompute(pos, dt)
+    for (field, *_), limit in zip(audit.AXES, limits):
+        assert got[field].max() <= limit * (1 + 1e-9), (field, got[field].max(), limit)
