@@ -35,7 +35,7 @@ def _scenario(scenario) -> Scenario:
 
 
 def plan(n: int, *, method: str = "compact", scenario: Scenario | str | PathLike | None = None,
-         seed: int = 0, sigma: float = 5.0):
+         seed: int = 0, sigma: float = 5.0, vehicle=None):
     """The barrier plan of ``n`` UAVs: layout, assignment of trial 0's starts, bounds.
 
     Parameters
@@ -46,6 +46,8 @@ def plan(n: int, *, method: str = "compact", scenario: Scenario | str | PathLike
     scenario : Scenario, path to a scenario TOML file, or ``None`` for the paper's engagement
     seed : int >= 0 — seeds the layout search and the start positions
     sigma : float, m — spread of the threat's crossing point the plan is judged for
+    vehicle : VehicleProfile, a built-in's name (``"px4-multicopter"``), a vehicle TOML file,
+        or ``None`` for the scenario's (docs/model.md §3.6)
 
     Returns
     -------
@@ -55,6 +57,10 @@ def plan(n: int, *, method: str = "compact", scenario: Scenario | str | PathLike
     from planner.plans import make_plan
 
     sc = _scenario(scenario)
+    if vehicle is not None:
+        from planner.model.vehicle import vehicle_profile
+
+        sc = sc.replace(vehicle=vehicle_profile(vehicle))
     layout = build_layout(sc, method, n, sigma=sigma, seed=seed)
     return make_plan(sc, layout, sigma=sigma, seed=seed)
 

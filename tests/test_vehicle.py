@@ -338,3 +338,13 @@ def test_saved_trajectory_audits_per_axis_from_the_file_alone(tmp_path):
     got = _recompute(pos, dt)
     for (field, *_), limit in zip(audit.AXES, limits):
         assert got[field].max() <= limit * (1 + 1e-9), (field, got[field].max(), limit)
+
+
+def test_facade_plan_takes_a_vehicle():
+    from planner import plan
+
+    p = plan(5, method="hex", vehicle="ardupilot-copter")
+    assert p.scenario.vehicle is BUILTIN["ardupilot-copter"]
+    assert p.scenario.v_max == BUILTIN["ardupilot-copter"].speed_bound
+    with pytest.raises(ValueError, match="unknown vehicle"):
+        plan(5, method="hex", vehicle="nope")
