@@ -165,7 +165,11 @@ def _uav_mission(timeline, origin, i: int, firmware: str, frame_name: str, every
     lla = enu_to_geodetic(origin, p)
     above = np.linalg.norm(p[:, :2] - h[:2], axis=1) <= _ABOVE_M
     if not above[0] or not above[-1]:
-        raise ValueError(f"UAV {i}: the timeline must start and end above its home")
+        where = "start" if not above[0] else "end"
+        raise ValueError(f"UAV {i} does not {where} above its home: its position at the "
+                         f"timeline's {where} is {np.round(p[0 if where == 'start' else -1], 3)}"
+                         f", its home {np.round(h, 3)} (a mission that does not bring every "
+                         "UAV back to its pad cannot be exported)")
     geo = _Geo(p, lla, home, above, frame_name == "relative")
     k_top, k_desc = _climb_and_descent(p, above)
     frame = ITEM_FRAME[frame_name]
