@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-__all__ = ["read_document"]
+__all__ = ["read_document", "scenario_document"]
 
 
 def read_document(path, what: str) -> tuple[Path, object]:
@@ -25,3 +25,21 @@ def read_document(path, what: str) -> tuple[Path, object]:
         return path, tomllib.loads(text.decode("utf-8"))
     except (ValueError, UnicodeDecodeError) as exc:
         raise ValueError(f"{path}: not a valid {what} ({exc})") from None
+
+
+def scenario_document(path) -> tuple[Path, dict]:
+    """``(path, fields)`` of a scenario file (:func:`planner.model.scenario.load_scenario`):
+    a JSON document's ``"scenario"`` object (or the document), a TOML file's top-level keys or
+    its ``[scenario]`` table, with a top-level ``[vehicle]`` table as the ``vehicle`` field."""
+    path, doc = read_document(path, "scenario file")
+    if path.suffix == ".json":
+        doc = doc.get("scenario", doc) if isinstance(doc, dict) else doc
+    elif isinstance(doc, dict) and isinstance(doc.get("scenario"), dict) \
+            and set(doc) <= {"scenario", "vehicle"}:
+        if "vehicle" in doc and "vehicle" in doc["scenario"]:
+            raise ValueError(f"{path}: the vehicle is given twice ([vehicle] and "
+                             "[scenario.vehicle])")
+        doc = {**doc["scenario"], **({"vehicle": doc["vehicle"]} if "vehicle" in doc else {})}
+    if not isinstance(doc, dict):
+        raise ValueError(f"{path}: a scenario file holds key = value pairs")
+    return path, doc

@@ -126,8 +126,7 @@ class Scenario:
         self._check_vehicle()
 
     def _check_vehicle(self) -> None:
-        """``vehicle`` a profile or ``None``; with a profile, ``v_max`` and ``a_max`` its
-        bounds (:func:`~planner.model.vehicle.scalar_bounds`)."""
+        """With a vehicle, ``v_max`` and ``a_max`` are its bounds (``scalar_bounds``)."""
         if self.vehicle is not None:
             v, a = scalar_bounds(self.vehicle, self.v_max, self.a_max,
                                  defaults=(_DEFAULTS["v_max"], _DEFAULTS["a_max"]))
@@ -273,9 +272,11 @@ class Scenario:
         return kept
 
     def to_dict(self) -> dict:
-        """JSON-ready fields plus the derived geometry (no ``vehicle`` key without one, so a
+        """JSON-ready fields plus the derived geometry (no ``vehicle`` key without one: the
         default scenario's JSON is what it was before vehicle profiles)."""
-        d = self.fields_dict()
+        d = asdict(self)
+        if self.vehicle is None:
+            del d["vehicle"]
         d.update(t1=self.t1.tolist(), normal=self.normal.tolist(), u_x=self.u_x.tolist(),
                  u_y=self.u_y.tolist(), t_arrive=self.t_arrive, arrive_steps=self.arrive_steps)
         return d
@@ -382,17 +383,7 @@ def load_scenario(path) -> Scenario:
         Unreadable file, bad syntax, an unknown key or a bad value; the message names the
         file and the key.
     """
-    from planner.model.files import read_document
+    from planner.model.files import scenario_document
 
-    path, doc = read_document(path, "scenario file")
-    if path.suffix == ".json":
-        doc = doc.get("scenario", doc) if isinstance(doc, dict) else doc
-    elif isinstance(doc, dict) and isinstance(doc.get("scenario"), dict) \
-            and set(doc) <= {"scenario", "vehicle"}:
-        if "vehicle" in doc and "vehicle" in doc["scenario"]:
-            raise ValueError(f"{path}: the vehicle is given twice ([vehicle] and "
-                             "[scenario.vehicle])")
-        doc = {**doc["scenario"], **({"vehicle": doc["vehicle"]} if "vehicle" in doc else {})}
-    if not isinstance(doc, dict):
-        raise ValueError(f"{path}: a scenario file holds key = value pairs")
+    path, doc = scenario_document(path)
     return Scenario.from_dict(doc, source=str(path))
