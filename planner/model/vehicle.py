@@ -16,7 +16,7 @@ Contract used by the limiter, the safety filter, the references and the bounds:
 - ``acceptance_radius`` [m]: the autopilot's waypoint acceptance radius.
 
 The built-in profiles are :data:`BUILTIN` (the autopilots' documented defaults; docs/model.md
-§3.6 cites every parameter, its value, unit conversion, source and firmware version).
+§3.6 cites every parameter, its value, unit conversion, source file and commit).
 :func:`vehicle_profile` resolves a built-in name or a ``FILE.toml``; :func:`profile_from_dict`
 reads a ``[vehicle]`` table or a saved profile (:meth:`VehicleProfile.to_dict`).
 """
@@ -98,7 +98,7 @@ def point_mass(v_max: float = 15.0, a_max: float = 10.0) -> VehicleProfile:
 
 #: The built-in profiles by name. ``px4-multicopter`` and ``ardupilot-copter`` hold the
 #: autopilots' defaults, converted to SI (ArduPilot's cm/s, cm/s^2 and cm divided by 100);
-#: docs/model.md §3.6 cites each parameter and its firmware version.
+#: docs/model.md §3.6 cites each parameter's source file and commit.
 BUILTIN: dict[str, VehicleProfile] = {
     "point-mass": point_mass(),
     "px4-multicopter": VehicleProfile(
