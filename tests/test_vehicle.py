@@ -348,3 +348,21 @@ def test_facade_plan_takes_a_vehicle():
     assert p.scenario.v_max == BUILTIN["ardupilot-copter"].speed_bound
     with pytest.raises(ValueError, match="unknown vehicle"):
         plan(5, method="hex", vehicle="nope")
+
+
+def test_compiled_flight_audits_per_axis_from_its_record():
+    """The compiled kernel keeps no per-axis extremes; a recorded flight gets them from its
+    trajectory, an unrecorded one says they are not available."""
+    from planner.executor.engine import run
+    from planner.model.rng import trial_rngs
+
+    sc = Scenario(vehicle=BUILTIN["px4-multicopter"])
+    res = run(sc, 6, trial_rngs(0, 6, 2), record=True, kernel="numba", horizon_s=5.0)
+    expected = _recompute(res.trajectory, sc.dt)
+    for field, *_ in audit.AXES:
+        np.testing.assert_allclose(getattr(res.axis_audit, field), expected[field], rtol=1e-12,
+                                   atol=1e-12, err_msg=field)
+    assert all(r["within"] for r in audit.axis_rows(res.axis_audit, sc.profile))
+    bare = run(sc, 6, trial_rngs(0, 6, 2), kernel="numba", horizon_s=5.0)
+    report = audit.axis_report(bare)
+    assert bare.axis_audit is None and report["rows"] is None and "compiled" in report["note"]

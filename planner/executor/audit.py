@@ -155,7 +155,8 @@ def axis_report(result) -> dict | None:
         return None
     if result.axis_audit is None:
         return {"vehicle": sc.vehicle.name, "rows": None,
-                "note": "this flight path (the compiled kernel) keeps no per-axis extremes"}
+                "note": "this flight path (the compiled kernel) keeps no per-axis extremes "
+                        "unless the flight is recorded"}
     return {"vehicle": sc.vehicle.name, "rows": axis_rows(result.axis_audit, sc.profile)}
 
 

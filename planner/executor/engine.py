@@ -260,6 +260,10 @@ def _result(scenario: Scenario, bound: BoundLaw, start: _Start, flown, *, planne
             horizon: int, filtered: bool, wall0: float, cpu0: float) -> RunResult:
     """The :class:`RunResult` of a flight ``flown`` (what :func:`_fly_numpy` returns)."""
     state, _, tally, kin, brakes, steps, traj = flown
+    axes = kin.axes
+    if axes is None and start.kin.axes is not None and traj is not None:
+        # a flight path that keeps no per-axis extremes (the compiled kernel): from its record
+        axes = audit.trajectory_axes(traj, scenario.dt, start.state.vel)
     return RunResult(
         scenario=scenario, law=bound.name, mode=Mode.PLANNED if planned else Mode.TWO_PHASE,
         start=start.pos.copy(), final_pos=state.pos, final_vel=state.vel, status=state.status,
@@ -270,7 +274,7 @@ def _result(scenario: Scenario, bound: BoundLaw, start: _Start, flown, *, planne
         cpu_s=time.process_time() - cpu0, max_speed_mps=kin.max_speed,
         max_accel_mps2=kin.max_accel, min_altitude_m=kin.min_altitude,
         ground_contacts=kin.ground_contacts, safety=filtered, filter_brakes=brakes,
-        start_conflicts=start.conflicts, trajectory=traj, axis_audit=kin.axes)
+        start_conflicts=start.conflicts, trajectory=traj, axis_audit=axes)
 
 
 def run(scenario: Scenario, n: int, rngs: list[np.random.Generator], *,
