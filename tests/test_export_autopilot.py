@@ -315,3 +315,35 @@ def test_done_when_commands(tmp_path_factory, n, vehicle, firmware):
     profile = _profile(vehicle)
     _check_files(ex, profile, 12 if firmware == "px4" else 3, 1, firmware)
     _check_reference(ex, profile, ex["man"]["d_safe_m"])
+
+
+def test_plan_return_is_the_outbound_flight_run_backwards(tmp_path):
+    """Mid-air starts: the CSVs' return is the outbound flight backwards, so its closest
+    pair (continuous time) is the outbound one's; the ceiling and the pad check see the
+    files' numbers."""
+    from planner.export.bundle import export_plan, fly_for_export
+    from planner.model.scenario import Scenario
+    from planner.plans import study_layouts
+
+    plan = study_layouts(Scenario(), 5, ["hex"], sigma=5.0, seed=2).plan("hex")
+    result = fly_for_export(plan)
+    man = export_plan(plan, _origin(), tmp_path / "o", result=result, ceiling=1.0)
+    ex = read_export(tmp_path / "o")
+    k = len(result.trajectory) - 1
+    out, back = ex["xyz"][:k + 1], ex["xyz"][-(k + 1):]
+    np.testing.assert_allclose(back[::-1], out, atol=0)
+    assert min_separation_continuous(back) == min_separation_continuous(out)
+    c = man["mission_checks"]
+    assert c["altitude_max_m"] == pytest.approx(ex["xyz"][..., 2].max(), abs=1e-5)
+    assert c["ceiling_ok"] is False and c["ceiling_m"] == 1.0
+    i, j = np.triu_indices(plan.n, 1)
+    pads = plan.starts[:, :2]
+    assert c["pad_spacing_min_m"] == pytest.approx(
+        np.linalg.norm(pads[i] - pads[j], axis=1).min(), rel=1e-12)
+    assert "**NO**" in (tmp_path / "o" / "report.md").read_text()
+
+
+def _origin():
+    from planner.export.geo import parse_origin
+
+    return parse_origin(ORIGIN_TEXT)

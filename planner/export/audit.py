@@ -27,6 +27,9 @@ __all__ = ["MissionAudit", "audit_mission", "separation_over_time", "audit_rows"
            "mission_figure"]
 
 _REL = 1e-9  # relative slack on limits (floating point)
+#: [m] a takeoff raised by less is the same climb (the geodetic altitude of a point above the
+#: pad differs from its local z by nanometres: the local vertical is not the ENU up)
+_RAISE_M = 1e-3
 
 
 @dataclass(frozen=True)
@@ -97,7 +100,8 @@ def _item_numbers(missions) -> dict:
     lands = all(m.items[-1].command == MAV_CMD_NAV_LAND
                 and m.items[-1].params[4:6] == m.home[:2] for m in missions)
     low = min(m.takeoff_altitude for m in missions)
-    return {"takeoff_min_m": low, "takeoffs_raised": sum(m.takeoff_raised > 0 for m in missions),
+    return {"takeoff_min_m": low,
+            "takeoffs_raised": sum(m.takeoff_raised > _RAISE_M for m in missions),
             "takeoff_raised_max_m": max(m.takeoff_raised for m in missions),
             "commanded_speed_max_mps": max(speeds) if speeds else 0.0,
             "speed_cap_mps": min(caps), "speeds_clipped": sum(m.speeds_clipped for m in missions),
@@ -234,7 +238,8 @@ def mission_figure(audit: MissionAudit, *, title: str, profile):
     for ax in axes:
         for k, p in enumerate(audit.phases):
             ax.axvspan(p["t_start_s"], p["t_end_s"], color=shades[k % 2], zorder=0)
-        ax.axvline(a["t_arrive_s"], color="darkred", lw=0.8, ls="-.")
+        ax.axvline(a["t_arrive_s"], color="darkred", lw=0.8, ls="-.",
+                   label="threat arrives" if ax is axes[0] else None)
         ax.set_ylim(bottom=0)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8, loc="upper right")
