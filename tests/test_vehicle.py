@@ -366,3 +366,13 @@ def test_compiled_flight_audits_per_axis_from_its_record():
     bare = run(sc, 6, trial_rngs(0, 6, 2), kernel="numba", horizon_s=5.0)
     report = audit.axis_report(bare)
     assert bare.axis_audit is None and report["rows"] is None and "compiled" in report["note"]
+
+
+def test_example_vehicle_file_loads_as_vehicle_and_as_scenario():
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "scenarios" / "vehicle_example.toml"
+    p = vehicle_profile(str(path))
+    assert p == dataclasses.replace(BUILTIN["px4-multicopter"], v_xy=8.0, a_xy=2.0,
+                                    name="px4-multicopter (modified)")
+    assert load_scenario(path).vehicle == p
