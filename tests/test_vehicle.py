@@ -376,3 +376,17 @@ def test_example_vehicle_file_loads_as_vehicle_and_as_scenario():
     assert p == dataclasses.replace(BUILTIN["px4-multicopter"], v_xy=8.0, a_xy=2.0,
                                     name="px4-multicopter (modified)")
     assert load_scenario(path).vehicle == p
+
+
+def test_point_mass_given_explicitly_flies_bit_identical_to_the_default():
+    from planner.layouts.build import build_layout
+    from planner.model.rng import trial_rngs
+    from planner.plans import fly_plan
+
+    flights = []
+    for sc in (Scenario(), Scenario(vehicle=BUILTIN["point-mass"])):
+        layout = build_layout(sc, "hex", 6, seed=0)
+        flights.append(fly_plan(sc, layout.slots_world, trial_rngs(0, 6, 2), record=True)[0])
+    a, b = flights
+    assert np.array_equal(a.trajectory, b.trajectory) and np.array_equal(a.status, b.status)
+    assert a.axis_audit is None and b.axis_audit is not None
