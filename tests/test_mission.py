@@ -19,6 +19,26 @@ from planner.model.scenario import Scenario
 from planner.plans import make_plan
 
 
+def within_profile(tr: np.ndarray, dt: float, profile) -> bool:
+    """Every step velocity and velocity change of a trajectory that starts and ends at rest
+    within ``profile``, recomputed here (3-D norms for the point mass; horizontal norm and
+    vertical interval per axis)."""
+    zero = np.zeros((1,) + tr.shape[1:])
+    v = np.concatenate([zero, np.diff(tr, axis=0) / dt, zero])
+    a = np.diff(v, axis=0) / dt
+
+    def ok(value, limit):
+        return float(np.max(value, initial=0.0)) <= limit * (1 + 1e-9) + 1e-12
+
+    if profile.isotropic:
+        return ok(np.linalg.norm(v, axis=-1), profile.v_xy) and ok(
+            np.linalg.norm(a, axis=-1), profile.a_xy)
+    return (ok(np.linalg.norm(v[..., :2], axis=-1), profile.v_xy)
+            and ok(v[..., 2], profile.v_up) and ok(-v[..., 2], profile.v_down)
+            and ok(np.linalg.norm(a[..., :2], axis=-1), profile.a_xy)
+            and ok(a[..., 2], profile.a_up) and ok(-a[..., 2], profile.a_down))
+
+
 def _mission(sc: Scenario, n: int, launch: str = "grid", hold_s: float = 3.0) -> Mission:
     plan = make_plan(sc, build_layout(sc, Method.HEX, n, sigma=5.0, seed=0), sigma=5.0, seed=0)
     pads, spacing = launch_pads(parse_launch(launch), sc, n)
@@ -60,9 +80,10 @@ def test_bad_launch_spec_is_refused(text, message):
         parse_launch(text)
 
 
-def test_grid_spacing_below_d_safe_is_refused():
-    with pytest.raises(ValueError, match="d_safe"):
-        launch_pads(parse_launch("grid:1.5"), Scenario(), 10)
+@pytest.mark.parametrize("spacing", ["1.5", "2"])
+def test_grid_spacing_not_above_d_safe_is_refused(spacing):
+    with pytest.raises(ValueError, match="more than d_safe"):
+        launch_pads(parse_launch(f"grid:{spacing}"), Scenario(), 10)
 
 
 @pytest.mark.parametrize("rows, message", [
@@ -168,7 +189,7 @@ def test_no_limit_is_exceeded_across_the_whole_flight(flown):
     v = np.concatenate([np.zeros((1, mission.n, 3)), v, np.zeros((1, mission.n, 3))])
     assert np.linalg.norm(v, axis=-1).max() <= sc.v_max * (1 + 1e-9)
     assert np.linalg.norm(np.diff(v, axis=0), axis=-1).max() / sc.dt <= sc.a_max * (1 + 1e-9)
-    assert result.within_limits
+    assert within_profile(tr, sc.dt, sc.profile) and result.within_limits
 
 
 def test_phases_are_contiguous_and_in_order(flown):
@@ -215,12 +236,15 @@ def test_a_late_barrier_says_by_how_much():
     assert continuous_min_distance(result.trajectory) >= sc.safe_distance
 
 
-def test_pads_exactly_d_safe_apart_still_climb_safely():
+def test_pads_just_over_d_safe_apart_climb_side_by_side():
     sc = Scenario()
-    mission = _mission(sc, 16, launch="grid:2")
+    mission = _mission(sc, 16, launch="grid:2.05")
+    assert mission.layers.max() + 1 == 4  # every pad within 2 R_s of another is a layer apart
     result = fly_mission(mission)
+    up = result.phase("takeoff")
+    assert up.settled and up.retries == 0 and up.filter_brakes == 0
     assert continuous_min_distance(result.trajectory) >= sc.safe_distance
-    assert result.phase("takeoff").min_separation_m >= 2.0 - 1e-9
+    assert all(p.settled for p in result.phases)
 
 
 def test_mission_file_round_trip_and_refusals(tmp_path, flown):
@@ -297,12 +321,31 @@ def test_solve_without_launch_has_no_mission(tmp_path):
     assert "mission" not in json.loads((tmp_path / "s.json").read_text())
 
 
-@pytest.mark.slow
-def test_two_hundred_uavs_fly_ground_to_ground_safely():
-    sc = Scenario()
-    mission = _mission(sc, 200)
+def _check_ground_to_ground(sc: Scenario, n: int) -> None:
+    mission = _mission(sc, n, hold_s=0.0)
     result = fly_mission(mission)
+    tr = result.trajectory
     assert all(p.settled for p in result.phases)
-    assert continuous_min_distance(result.trajectory, chunk=16) >= sc.safe_distance
-    np.testing.assert_allclose(result.trajectory[-1], mission.pads, atol=1e-9)
-    assert result.within_limits
+    assert continuous_min_distance(tr, chunk=16) >= sc.safe_distance
+    assert np.array_equal(tr[0], mission.pads)
+    np.testing.assert_allclose(tr[-1], mission.pads, atol=1e-9)
+    assert within_profile(tr, sc.dt, sc.profile) and result.within_limits
+    top = tr[result.phase("takeoff").end_step]
+    assert top[:, 2].min() >= sc.profile.min_takeoff_altitude - 1e-9
+    assert np.all(tr[..., 2] >= 0.0)
+
+
+@pytest.mark.parametrize("vehicle", ["px4-multicopter", "ardupilot-copter"])
+def test_per_axis_vehicles_fly_ground_to_ground_within_their_limits(vehicle):
+    from planner.model.vehicle import vehicle_profile
+
+    _check_ground_to_ground(Scenario(vehicle=vehicle_profile(vehicle)), 30)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("vehicle", [None, "px4-multicopter", "ardupilot-copter"])
+def test_two_hundred_uavs_fly_ground_to_ground_safely(vehicle):
+    from planner.model.vehicle import vehicle_profile
+
+    _check_ground_to_ground(Scenario(vehicle=None if vehicle is None
+                                     else vehicle_profile(vehicle)), 200)

@@ -7,8 +7,12 @@ continuous-time pair tally and kinematic audit: the tracking law
 the UAVs are to the phase's goals, ``slot_separation = d_safe`` (takeoff points and pads are
 waypoints, not barrier slots). A phase starts where and when the previous one ended (its
 final positions and velocities), so the phases are contiguous in time and the flown
-trajectory is one piece. A moving phase ends when every UAV is at rest on its goal (or after
-:data:`SETTLE_MARGIN_S` beyond its reference, then reported unsettled); the hold runs until
+trajectory is one piece. A moving phase ends when every UAV is at rest on its goal. The
+safety filter guarantees separation, not progress: where it holds a pair that fell out of
+step with the reference (both waiting on each other), the run stops :data:`SETTLE_MARGIN_S`
+after its reference and the phase is flown again from there on a fresh synchronised
+reference, up to :data:`MAX_RETRIES` times (counted in ``PhaseReport.retries``; a phase
+still short of its goals is reported unsettled). The hold runs until
 ``t_arrive + hold_s`` (:meth:`Mission.hold_until_step`, counted from the flown barrier).
 
 The tracking law's repulsion range is ``min(3 m, pad spacing)``, so UAVs at rest on
@@ -24,10 +28,13 @@ import numpy as np
 from planner.mission.mission import PHASES, Mission
 from planner.mission.result import MissionResult, PhaseReport, axis_audit, limit_excess
 
-__all__ = ["fly_mission", "mission_law", "SETTLE_MARGIN_S"]
+__all__ = ["fly_mission", "mission_law", "SETTLE_MARGIN_S", "MAX_RETRIES"]
 
-#: [s] a moving phase may run this long past its reference before it is reported unsettled
-SETTLE_MARGIN_S = 30.0
+#: [s] a moving run may last this long past its reference before it is flown again
+SETTLE_MARGIN_S = 15.0
+#: times a moving phase is flown again from where UAVs were left short of their goals,
+#: before it is reported unsettled
+MAX_RETRIES = 3
 
 
 def mission_law(mission: Mission):
@@ -57,18 +64,41 @@ def _fly_phase(mission: Mission, pos, vel, goals, *, hold_steps: int | None, law
                velocities=vel[None] if moving else None)
 
 
-def _report(name: str, start: int, res, traj: np.ndarray, mission: Mission) -> PhaseReport:
-    audit = axis_audit(traj, mission.scenario.dt)
-    settled = bool(np.all(res.hover_step[0] >= 0))
+def _flown(runs) -> np.ndarray:
+    """The trajectory ``(K + 1, n, 3)`` of consecutive runs (batch 1)."""
+    return np.concatenate([runs[0].trajectory[:1, 0]] + [r.trajectory[1:, 0] for r in runs])
+
+
+def _report(name: str, start: int, runs, mission: Mission) -> PhaseReport:
+    """The report of a phase flown as ``runs`` (the first and its retries)."""
+    audit = axis_audit(_flown(runs), mission.scenario.dt)
+
+    def total(key):
+        return int(sum(int(getattr(r, key)[0]) for r in runs))
+
     return PhaseReport(
-        name=name, start_step=start, end_step=start + int(res.steps), dt=mission.scenario.dt,
-        settled=settled, min_separation_m=float(res.min_pair_distance[0]),
-        violations=int(res.violations[0]), collisions=int(res.collisions[0]),
-        filter_brakes=int(res.filter_brakes[0]), ground_contacts=int(res.ground_contacts[0]),
-        min_altitude_m=float(res.min_altitude_m[0]), audit=audit,
-        exceeded=limit_excess(audit, mission.scenario.profile))
+        name=name, start_step=start, end_step=start + sum(int(r.steps) for r in runs),
+        dt=mission.scenario.dt, settled=bool(np.all(runs[-1].hover_step[0] >= 0)),
+        min_separation_m=min(float(r.min_pair_distance[0]) for r in runs),
+        violations=total("violations"), collisions=total("collisions"),
+        filter_brakes=total("filter_brakes"), ground_contacts=total("ground_contacts"),
+        min_altitude_m=min(float(r.min_altitude_m[0]) for r in runs), audit=audit,
+        exceeded=limit_excess(audit, mission.scenario.profile), retries=len(runs) - 1)
 
 
+def _fly_moving(mission: Mission, pos, vel, goals, *, law, rng) -> list:
+    """A moving phase: one run, and while UAVs are left short of their goals (the safety
+    filter holds a pair that fell out of step with the reference), up to
+    :data:`MAX_RETRIES` more from where the last stopped, each on a fresh synchronised
+    reference from there (the pair then moves in step again)."""
+    runs = []
+    for _ in range(1 + MAX_RETRIES):
+        res = _fly_phase(mission, pos, vel, goals, hold_steps=None, law=law, rng=rng)
+        runs.append(res)
+        if np.all(res.hover_step[0] >= 0):
+            break
+        pos, vel = res.final_pos[0].copy(), res.final_vel[0].copy()
+    return runs
 def _still(name: str, step: int, pos: np.ndarray, mission: Mission) -> PhaseReport:
     """A phase of no steps (a hold that ends as it starts): the UAVs at rest at ``pos``."""
     from planner.model.geometry import min_pair_distance
@@ -97,13 +127,18 @@ def fly_mission(mission: Mission, *, law=None) -> MissionResult:
         if hold == 0:
             reports.append(_still(name, step, pos, mission))
             continue
-        res = _fly_phase(mission, pos, vel, goals, hold_steps=hold, law=law, rng=rngs[k])
-        traj = res.trajectory[:, 0]
-        report = _report(name, step, res, traj, mission)
+        if hold is None:
+            runs = _fly_moving(mission, pos, vel, goals, law=law, rng=rngs[k])
+        else:
+            runs = [_fly_phase(mission, pos, vel, goals, hold_steps=hold, law=law,
+                               rng=rngs[k])]
+        report = _report(name, step, runs, mission)
         if name == "transit" and report.settled:
-            barrier = (step + int(res.hover_step[0].max())) * sc.dt
+            last = runs[-1]
+            barrier = (report.end_step - int(last.steps) + int(last.hover_step[0].max())) \
+                * sc.dt
         reports.append(report)
-        pieces.append(traj[1:])
-        pos, vel = res.final_pos[0].copy(), res.final_vel[0].copy()
+        pieces.append(_flown(runs)[1:])
+        pos, vel = runs[-1].final_pos[0].copy(), runs[-1].final_vel[0].copy()
         step = report.end_step
     return MissionResult(mission, tuple(reports), np.concatenate(pieces), barrier)

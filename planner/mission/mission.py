@@ -289,15 +289,15 @@ def make_mission(plan: Plan, pads, *, hold_s: float = 0.0, pad_spacing_m: float,
     the CAPT assignment of the takeoff points to the slots, and the bound from the ground."""
     from planner.assign import min_sum_squares_assignment
     from planner.bounds.makespan import rest_makespan_for
-    from planner.mission.pads import check_pads, pad_layers
+    from planner.mission.pads import check_pads, least_spacing, pad_layers
 
     if not isinstance(plan, Plan):
         raise ValueError(f"plan must be a Plan, got {type(plan).__name__}")
     sc = plan.scenario
     spacing = checks.positive("pad_spacing_m", pad_spacing_m)
-    if spacing < sc.safe_distance:
-        raise ValueError(f"pad_spacing_m {spacing:g} m is below d_safe = "
-                         f"{sc.safe_distance:g} m")
+    if spacing < least_spacing(sc):
+        raise ValueError(f"pad_spacing_m {spacing:g} m: pads must be more than d_safe = "
+                         f"{sc.safe_distance:g} m apart (planner.mission.pads.least_spacing)")
     pads = check_pads(pads, plan.n, spacing)
     if takeoff_altitude_m is None:
         takeoff_altitude_m = max(LOWEST_TAKEOFF_M, sc.profile.min_takeoff_altitude)

@@ -12,14 +12,17 @@ file with a header row naming its columns:
 
 Refused, with one line naming the first offending pad: a NaN or non-numeric value, a pad off
 the ground (``|z| >`` :data:`GROUND_TOLERANCE_M`), two pads closer than the spacing (for a
-file: :data:`DEFAULT_SPACING_M`, or ``d_safe`` if larger), fewer pads than UAVs. A grid
-spacing below ``d_safe`` is refused too. A file with more pads than UAVs gives its first
+file: :data:`DEFAULT_SPACING_M`, or :func:`least_spacing` if larger), fewer pads than UAVs.
+A grid spacing below :func:`least_spacing` is refused too. A file with more pads than UAVs gives its first
 ``n`` rows. Accepted pads are put on the ground exactly (``z = 0``).
 
 Why the spacing matters: UAVs take off and land vertically, so two UAVs over pads ``s``
 apart stay ``>= s`` apart however their climbs are timed (the 3-D distance is at least the
 horizontal one, which a vertical motion leaves unchanged); ``s >= d_safe`` is what makes
-every climb and descent safe (docs/model.md §12).
+every climb and descent safe (docs/model.md §12). The safety filter keeps braking corridors
+``d_safe`` plus :data:`planner.executor.limiter.FILTER_MARGIN_M` apart, so two UAVs climbing
+side by side exactly ``d_safe`` apart would be held on the ground: the least spacing is above
+that (:func:`least_spacing`).
 """
 
 from __future__ import annotations
@@ -33,12 +36,21 @@ import numpy as np
 from planner.model import checks
 
 __all__ = ["LaunchSpec", "parse_launch", "grid_pads", "read_pads_csv", "check_pads",
-           "launch_pads", "pad_layers", "DEFAULT_SPACING_M", "GROUND_TOLERANCE_M"]
+           "launch_pads", "pad_layers", "least_spacing", "DEFAULT_SPACING_M",
+           "GROUND_TOLERANCE_M"]
 
 #: [m] default pad spacing of ``--launch grid`` and the least spacing of a pad file
 DEFAULT_SPACING_M = 3.0
 #: [m] a pad this far above or below the ground z = 0 is off the ground
 GROUND_TOLERANCE_M = 0.05
+
+
+def least_spacing(scenario) -> float:
+    """[m] The least pad spacing: ``d_safe`` plus twice the safety filter's margin (module
+    docstring)."""
+    from planner.executor.limiter import FILTER_MARGIN_M
+
+    return scenario.safe_distance + 2 * FILTER_MARGIN_M
 
 
 @dataclass(frozen=True)
@@ -85,9 +97,10 @@ def grid_pads(scenario, n: int, spacing: float = DEFAULT_SPACING_M) -> np.ndarra
     ``ceil(sqrt(n))`` columns at ``spacing`` [m], centred below the start box's centre."""
     n = checks.count("n", n)
     spacing = checks.positive("--launch grid spacing", spacing)
-    if spacing < scenario.safe_distance:
-        raise ValueError(f"--launch grid:{spacing:g}: pads closer than d_safe = "
-                         f"{scenario.safe_distance:g} m could not climb side by side safely")
+    if spacing < least_spacing(scenario):
+        raise ValueError(f"--launch grid:{spacing:g}: pads must be more than d_safe = "
+                         f"{scenario.safe_distance:g} m apart to climb side by side (the "
+                         "safety filter keeps them d_safe plus a margin apart)")
     cols = math.ceil(math.sqrt(n))
     rows = math.ceil(n / cols)
     k = np.arange(n)
@@ -188,7 +201,7 @@ def launch_pads(spec: LaunchSpec, scenario, n: int, origin=None) -> tuple[np.nda
                          f"ground_clearance is {scenario.ground_clearance:g} m (must be 0)")
     if spec.kind == "grid":
         return check_pads(grid_pads(scenario, n, spec.spacing), n, spec.spacing), spec.spacing
-    spacing = max(DEFAULT_SPACING_M, scenario.safe_distance)
+    spacing = max(DEFAULT_SPACING_M, least_spacing(scenario))
     return check_pads(read_pads_csv(spec.path, origin), n, spacing,
                       source=f"--launch {spec.path}"), spacing
 

@@ -78,6 +78,8 @@ class PhaseReport:
     min_altitude_m : float, m
     audit : dict — :func:`axis_audit` of the phase's flown trajectory
     exceeded : dict — :func:`limit_excess` of it against the profile (empty: within)
+    retries : int — times the phase was flown again from where UAVs stalled
+        (:data:`planner.mission.fly.MAX_RETRIES`)
     """
 
     name: str
@@ -93,6 +95,7 @@ class PhaseReport:
     min_altitude_m: float
     audit: dict
     exceeded: dict
+    retries: int = 0
 
     @property
     def start_s(self) -> float:
@@ -104,7 +107,8 @@ class PhaseReport:
 
     def to_dict(self) -> dict:
         return {"phase": self.name, "start_s": self.start_s, "end_s": self.end_s,
-                "settled": self.settled, "min_separation_m": self.min_separation_m,
+                "settled": self.settled, "retries": self.retries,
+                "min_separation_m": self.min_separation_m,
                 "violations": self.violations, "collisions": self.collisions,
                 "filter_brakes": self.filter_brakes, "ground_contacts": self.ground_contacts,
                 "min_altitude_m": self.min_altitude_m, "audit": dict(self.audit),
