@@ -312,6 +312,26 @@ def test_solve_saves_a_mission_that_simulate_flies(tmp_path, capsys):
     flown = json.loads(out.read_text())["mission"]["flown"]
     assert [p["phase"] for p in flown["phases"]] == list(PHASES)
     assert simulate(["--plan", str(mission_path), "--n", "3"]) == 2
+    page = tmp_path / "m.html"
+    assert simulate(["--plan", str(mission_path), "--html", str(page)]) == 0
+    text = page.read_text(encoding="utf-8")
+    assert "mission, N = 12" in text and "landing" in text
+
+
+def test_solve_places_latlon_pads_with_origin_alone(tmp_path):
+    from planner.export.geo import enu_to_geodetic, parse_origin
+    from planner.solve import main
+
+    origin = "47.397742,8.545594,488"
+    lla = enu_to_geodetic(parse_origin(origin), grid_pads(Scenario(), 6, 5.0))
+    pads = tmp_path / "pads.csv"
+    pads.write_text("lat,lon\n" + "".join(f"{a:.10f},{b:.10f}\n" for a, b, _ in lla))
+    path = tmp_path / "m.json"
+    assert main(["--n", "6", "--method", "hex", "--launch", str(pads), "--origin", origin,
+                 "--save-plan", str(path)]) == 0
+    np.testing.assert_allclose(Mission.load(path).pads, grid_pads(Scenario(), 6, 5.0),
+                               atol=1e-4)
+    assert main(["--n", "6", "--method", "hex", "--launch", "grid", "--origin", origin]) == 2
 
 
 def test_solve_without_launch_has_no_mission(tmp_path):

@@ -34,8 +34,9 @@ goal and marks it hovering, and the step that sheds what is left of its velocity
 ``LANDED_M / dt``), after which the run is settled; so phase ``k + 1`` starts where and when
 phase ``k``'s UAVs are at rest. (A flown phase that tracks its reference ends after ``K + 1``
 steps where rounding leaves no velocity to shed, and later where the safety filter made a UAV
-brake; the flight, :class:`planner.mission.result.MissionResult`, has its own times.) :meth:`Mission.timed_reference` is every UAV's reference position on that
-timeline, every ``dt`` from the pads to the pads. :func:`planner.mission.fly.fly_mission`
+brake; the flight, :class:`planner.mission.result.MissionResult`, has its own times.)
+:meth:`Mission.timed_reference` is every UAV's reference position on that timeline, every
+``dt`` from the pads to the pads. :func:`planner.mission.fly.fly_mission`
 flies it through the executor.
 """
 

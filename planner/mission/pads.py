@@ -13,8 +13,8 @@ file with a header row naming its columns:
 Refused, with one line naming the first offending pad: a NaN or non-numeric value, a pad off
 the ground (``|z| >`` :data:`GROUND_TOLERANCE_M`), two pads closer than the spacing (for a
 file: :data:`DEFAULT_SPACING_M`, or :func:`least_spacing` if larger), fewer pads than UAVs.
-A grid spacing below :func:`least_spacing` is refused too. A file with more pads than UAVs gives its first
-``n`` rows. Accepted pads are put on the ground exactly (``z = 0``).
+A grid spacing below :func:`least_spacing` is refused too. A file with more pads than UAVs
+gives its first ``n`` rows. Accepted pads are put on the ground exactly (``z = 0``).
 
 Why the spacing matters: UAVs take off and land vertically, so two UAVs over pads ``s``
 apart stay ``>= s`` apart however their climbs are timed (the 3-D distance is at least the
