@@ -1,10 +1,13 @@
-"""From plan to flight stack (docs/model.md §11): the local frame on WGS-84 (:mod:`.geo`),
-per-UAV missions as QGroundControl ``.plan`` and MAVLink ``QGC WPL 110`` files with the timed
-reference as CSV (:mod:`.mission`), the validation report of the plan's flight through the
-executor (:mod:`.report`), the whole export folder (:mod:`.bundle`) and the interactive
-plotly view of a recorded run (:mod:`.html`).
+"""From plan to flight stack (docs/model.md §11, docs/flight-stack.md): the local frame on
+WGS-84 (:mod:`.geo`), the certified flight every UAV is to fly on one clock (:mod:`.timeline`),
+per-UAV autopilot missions from it (:mod:`.mission`, with the MAVLink numbers and per-firmware
+rules of :mod:`.mavlink`) written as QGroundControl ``.plan``, MAVLink ``QGC WPL 110`` and timed
+reference CSV files (:mod:`.formats`), the validation report of the flight through the
+executor (:mod:`.report`) and of the whole mission (:mod:`.audit`), the whole export folder
+(:mod:`.bundle`) and the interactive plotly view of a recorded run (:mod:`.html`).
 
 The submodules import their heavy dependencies (pymap3d, matplotlib, plotly) when called.
 """
 
-__all__ = ["geo", "mission", "report", "bundle", "html"]
+__all__ = ["geo", "timeline", "mavlink", "mission", "formats", "report", "audit", "bundle",
+           "html"]

@@ -118,8 +118,11 @@ def audit_mission(timeline, missions, *, ceiling: float | None = None) -> Missio
     sep = separation_over_time(xyz)
     kin = _kinematics(xyz, dt, prof.isotropic)
     t = timeline.t
+    axes = ("v_xy",) if prof.isotropic else ("v_xy", "v_up", "v_down")
     phases = [{"name": name, "t_start_s": k0 * dt, "t_end_s": k1 * dt,
-               "min_separation_m": float(sep[min(k0 + 1, k1):k1 + 1].min())}
+               "min_separation_m": float(sep[min(k0 + 1, k1):k1 + 1].min()),
+               **{f"{ax}_max": float(kin[ax][k0:k1].max()) if k1 > k0 else 0.0
+                  for ax in axes}}
               for name, k0, k1 in timeline.phases]  # the steps k0 -> k1 (k0 alone if empty)
     nums = {"n": timeline.n, "d_safe_m": timeline.d_safe, "min_separation_m": float(sep.min()),
             "separation_ok": bool(sep.min() >= timeline.d_safe)}
@@ -194,9 +197,16 @@ def audit_rows(audit: MissionAudit) -> list:
               f"{a['speed_cap_mps']:g} ({a['speeds_clipped']} legs clipped) | "
               f"{_ok(a['commanded_speed_ok'] and a['speeds_clipped'] == 0)} |",
               f"| every mission ends landing on its home | | | {_ok(a['lands_on_home_ok'])} |",
-              "", "| phase | from [s] | to [s] | minimum separation [m] |", "|---|---|---|---|"]
+              ""]
+    speeds = [k for k in ("v_xy_max", "v_up_max", "v_down_max") if k in audit.phases[0]]
+    heads = {"v_xy_max": "horizontal speed [m/s]" if "v_up_max" in speeds else "speed [m/s]",
+             "v_up_max": "climb [m/s]", "v_down_max": "descent [m/s]"}
+    lines += ["| phase | from [s] | to [s] | minimum separation [m] | "
+              + " | ".join(heads[k] for k in speeds) + " |",
+              "|---|---|---|---|" + "---|" * len(speeds)]
     lines += [f"| {p['name']} | {p['t_start_s']:.1f} | {p['t_end_s']:.1f} | "
-              f"{f(p['min_separation_m'], '.4f')} |" for p in audit.phases]
+              f"{f(p['min_separation_m'], '.4f')} | "
+              + " | ".join(f"{p[k]:.3f}" for k in speeds) + " |" for p in audit.phases]
     if not a["ground"]:
         lines += ["", "Mid-air starts: each home is the ground point below its start. The "
                   "climbs from the homes to the starts (the takeoff items) and the descents "
