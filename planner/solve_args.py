@@ -67,7 +67,8 @@ def build_parser() -> Parser:
                    help="WGS-84 latitude and longitude [deg] and altitude [m, AMSL] of the "
                         "local frame's origin (x east, y north, z up; the ground z = 0 "
                         "passes through it), e.g. 47.397742,8.545594,488 or "
-                        "-33.8568,151.2153,5; for --export")
+                        "-33.8568,151.2153,5; for --export, and to place a --launch file of "
+                        "lat,lon pads")
     p.add_argument("--firmware", choices=FIRMWARES, default=None,
                    help="with --export: the autopilot the missions are for (firmwareType, "
                         "row 0 of the .waypoints, its speed and takeoff rules; default px4)")
