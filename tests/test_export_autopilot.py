@@ -171,6 +171,8 @@ def _check_files(ex, profile, firmware_type, mode, firmware):
         # takeoff altitude, commanded speeds
         above = takeoff["params"][6] - (0.0 if mode == 1 else home[2])
         assert above >= profile.min_takeoff_altitude - 1e-9
+        if firmware == "px4":  # FeasibilityChecker::checkTakeoff: alt - 1 m >= NAV_ACC_RAD
+            assert above - 1.0 >= profile.acceptance_radius - 1e-9
         speeds = [it["params"][1] for it in items if it["command"] == 178]
         assert speeds and min(speeds) > 0
         assert max(speeds) <= profile.v_xy + 1e-9
@@ -347,3 +349,48 @@ def _origin():
     from planner.export.geo import parse_origin
 
     return parse_origin(ORIGIN_TEXT)
+
+
+# PX4's mission upload and feasibility rules, restated from its sources
+# (mavlink_mission.cpp parse_mavlink_mission_item; FeasibilityChecker.cpp checkTakeoff):
+_PX4_POSITION_FRAMES = {0, 3}
+_PX4_POSITIONED = {16, 17, 19, 21, 22, 31, 84, 85}  # accepted with a global frame
+_PX4_MISSION_FRAME = {93, 177, 178, 179, 189, 206, 20}  # accepted in MAV_FRAME_MISSION
+_PX4_NOT_POSITION = {93, 177, 178, 179, 189, 206}  # do not count as a position item
+
+
+def px4_rejects(rows, acceptance_radius: float) -> list:
+    """Why PX4 would refuse ``rows`` uploaded verbatim as seq 0.. (empty: accepted)."""
+    why, found_position = [], False
+    for r in rows:
+        cmd, frame = r["command"], r["frame"]
+        if frame in _PX4_POSITION_FRAMES:
+            if cmd not in _PX4_POSITIONED:
+                why.append(f"seq {r['seq']}: command {cmd} unsupported in frame {frame}")
+        elif frame == 2:
+            if cmd not in _PX4_MISSION_FRAME:
+                why.append(f"seq {r['seq']}: command {cmd} unsupported in frame 2")
+        else:
+            why.append(f"seq {r['seq']}: frame {frame} unsupported")
+        if cmd == 22:
+            home_alt = rows[0]["params"][6]  # the vehicle's home: the pad it stands on
+            above = r["params"][6] - (0.0 if frame == 3 else home_alt)
+            if above - 1.0 < acceptance_radius:
+                why.append("Takeoff altitude too low!")
+            if found_position:
+                why.append("takeoff not first waypoint item")
+        found_position |= cmd not in _PX4_NOT_POSITION
+    return why
+
+
+@pytest.mark.parametrize("name", ["px4", "px4_amsl"])
+def test_px4_accepts_the_waypoints_file_uploaded_verbatim(request, name):
+    """pymavlink/MAVProxy upload every row, row 0 included: PX4 accepts it (row 0 is a
+    DO_SET_HOME in the mission frame, not a position item) and the takeoff is first; the
+    same file with a home waypoint in row 0 (the ArduPilot convention) is refused."""
+    profile = _profile("px4-multicopter")
+    for rows in request.getfixturevalue(name)["wps"]:
+        assert px4_rejects(rows, profile.acceptance_radius) == []
+        ardupilot_style = [dict(rows[0], command=16, frame=0)] + rows[1:]
+        assert "takeoff not first waypoint item" in px4_rejects(ardupilot_style,
+                                                                  profile.acceptance_radius)

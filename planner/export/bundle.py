@@ -149,6 +149,10 @@ def _write_export(folder: Path, timeline, val, origin, *, label: str, seed: int,
     from planner.export.report import plot_mission, plot_validation, report_markdown
     from planner.io import write_json, write_text
 
+    from planner.model import checks
+
+    if ceiling is not None:
+        checks.positive("ceiling", ceiling)
     previous = _previous_files(folder) if folder.is_dir() else None
     missions = uav_missions(timeline, origin, **settings)
     audit = audit_mission(timeline, missions, ceiling=ceiling)
