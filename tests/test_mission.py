@@ -369,3 +369,41 @@ def test_two_hundred_uavs_fly_ground_to_ground_safely(vehicle):
 
     _check_ground_to_ground(Scenario(vehicle=None if vehicle is None
                                      else vehicle_profile(vehicle)), 200)
+
+
+def _random_pads(rng: np.random.Generator, n: int, spacing: float) -> np.ndarray:
+    """``n`` pads at least ``spacing`` apart, by random sequential addition in a square just
+    big enough (dense: about half the area a square grid of that spacing would need)."""
+    side = spacing * np.sqrt(2.0 * n)
+    kept: list = []
+    while len(kept) < n:
+        p = rng.uniform(-side / 2, side / 2, 2)
+        if all(np.hypot(*(p - q)) >= spacing for q in kept):
+            kept.append(p)
+    return np.c_[np.asarray(kept), np.zeros(n)]
+
+
+@pytest.mark.parametrize("case", range(3))
+def test_random_pads_profiles_and_layouts_keep_every_guarantee(case):
+    """Try to break the mission: random dense pads (as a file gives them, >= 3 m apart), each
+    vehicle, a random swarm size, seed and hold; every guarantee checked on the trajectory."""
+    from planner.model.vehicle import vehicle_profile
+
+    rng = np.random.default_rng([20, case])
+    vehicle = ("point-mass", "px4-multicopter", "ardupilot-copter")[case]
+    sc = Scenario(vehicle=vehicle_profile(vehicle))
+    n = int(rng.integers(8, 25))
+    seed = int(rng.integers(1000))
+    plan = make_plan(sc, build_layout(sc, Method.HEX, n, sigma=5.0, seed=seed), sigma=5.0,
+                     seed=seed)
+    pads = _random_pads(rng, n, 3.0)
+    mission = make_mission(plan, pads, hold_s=float(rng.uniform(0, 10)), pad_spacing_m=3.0)
+    result = fly_mission(mission)
+    tr = result.trajectory
+    assert all(p.settled for p in result.phases)
+    assert continuous_min_distance(tr) >= sc.safe_distance
+    assert np.array_equal(tr[0], pads)
+    np.testing.assert_allclose(tr[-1], pads, atol=1e-9)
+    assert within_profile(tr, sc.dt, sc.profile)
+    assert tr[result.phase("takeoff").end_step][:, 2].min() >= max(
+        2.5, sc.profile.min_takeoff_altitude) - 1e-9
