@@ -278,6 +278,7 @@ def _arrival_panel(ax, val: FlightValidation) -> None:
                  fontsize=10)
     ax.set_xlabel("UAV")
     ax.set_ylabel("t [s]")
-    ax.set_xticks(uav)
+    if len(uav) <= 30:  # one label per UAV while they fit
+        ax.set_xticks(uav)
     ax.set_ylim(0, 1.2 * val.t_arrive)
     ax.legend(fontsize=8, loc="center left")
