@@ -198,7 +198,7 @@ def test_phases_are_contiguous_and_in_order(flown):
     assert tuple(p.name for p in ph) == PHASES
     assert ph[0].start_step == 0 and ph[-1].end_step == len(result.trajectory) - 1
     assert all(a.end_step == b.start_step for a, b in zip(ph, ph[1:]))
-    assert all(p.settled for p in ph)
+    assert all(p.settled and p.filtered and p.retries == 0 for p in ph)
     sc = mission.scenario
     hold_end = max(round(result.barrier_s / sc.dt),
                    int(np.ceil((sc.t_arrive + mission.hold_s) / sc.dt - 1e-9)))

@@ -83,7 +83,8 @@ def _report(name: str, start: int, runs, mission: Mission) -> PhaseReport:
         violations=total("violations"), collisions=total("collisions"),
         filter_brakes=total("filter_brakes"), ground_contacts=total("ground_contacts"),
         min_altitude_m=min(float(r.min_altitude_m[0]) for r in runs), audit=audit,
-        exceeded=limit_excess(audit, mission.scenario.profile), retries=len(runs) - 1)
+        exceeded=limit_excess(audit, mission.scenario.profile), retries=len(runs) - 1,
+        filtered=all(bool(r.safety) for r in runs))
 
 
 def _fly_moving(mission: Mission, pos, vel, goals, *, law, rng) -> list:

@@ -80,6 +80,7 @@ class PhaseReport:
     exceeded : dict — :func:`limit_excess` of it against the profile (empty: within)
     retries : int — times the phase was flown again from where UAVs stalled
         (:data:`planner.mission.fly.MAX_RETRIES`)
+    filtered : bool — every run of the phase was flown behind the safety filter
     """
 
     name: str
@@ -96,6 +97,7 @@ class PhaseReport:
     audit: dict
     exceeded: dict
     retries: int = 0
+    filtered: bool = True
 
     @property
     def start_s(self) -> float:
@@ -107,7 +109,7 @@ class PhaseReport:
 
     def to_dict(self) -> dict:
         return {"phase": self.name, "start_s": self.start_s, "end_s": self.end_s,
-                "settled": self.settled, "retries": self.retries,
+                "settled": self.settled, "retries": self.retries, "filtered": self.filtered,
                 "min_separation_m": self.min_separation_m,
                 "violations": self.violations, "collisions": self.collisions,
                 "filter_brakes": self.filter_brakes, "ground_contacts": self.ground_contacts,
