@@ -394,3 +394,42 @@ def test_px4_accepts_the_waypoints_file_uploaded_verbatim(request, name):
         ardupilot_style = [dict(rows[0], command=16, frame=0)] + rows[1:]
         assert "takeoff not first waypoint item" in px4_rejects(ardupilot_style,
                                                                   profile.acceptance_radius)
+
+
+def _waypoint_path_deviation(plan_doc, ref) -> float:
+    """From one UAV's files: the farthest sample of its timed reference from the straight
+    segment between the waypoints around it (pad, takeoff top, waypoints, pad). Each
+    waypoint is matched to the sample it sits on, in order."""
+    m = plan_doc["mission"]
+    home = m["plannedHomePosition"]
+    relative = m["globalPlanAltitudeMode"] == 1
+    pts = [it["params"][4:7] for it in m["items"] if it["command"] in (22, 16)]
+    lla = np.array([[p[0], p[1], p[2] + (home[2] if relative else 0.0)] for p in pts])
+    corners = np.vstack([_to_local(*home), _to_local(*lla.T), _to_local(*home)])
+    xyz = ref[:, 1:4]
+    idx, k = [0], 0
+    for c in corners[1:-1]:
+        d = np.linalg.norm(xyz[k:] - c, axis=1)
+        k += int(np.argmin(d))
+        assert d.min() < 0.01
+        idx.append(k)
+    idx.append(len(xyz) - 1)
+    worst = 0.0
+    for (a, b), (p0, p1) in zip(zip(idx[:-1], idx[1:]), zip(corners[:-1], corners[1:])):
+        seg, q = p1 - p0, xyz[a:b + 1] - p0
+        ll = seg @ seg
+        s = np.clip(q @ seg / ll, 0, 1) if ll > 0 else np.zeros(len(q))
+        worst = max(worst, float(np.linalg.norm(q - s[:, None] * seg, axis=1).max()))
+    return worst
+
+
+def test_waypoint_paths_stay_within_the_separation_margin(px4):
+    """The straight paths between the waypoints stay within the export's path tolerance of
+    the timed reference, and that tolerance fits in half the separation margin: flown in
+    step along those paths, no pair comes closer than d_safe either."""
+    man = px4["man"]
+    worst = max(_waypoint_path_deviation(p, r) for p, r in zip(px4["plans"], px4["refs"]))
+    assert worst <= man["path_tolerance_m"] + 2e-3  # the takeoff top is written from home
+    margin = (min_separation_continuous(px4["xyz"]) - man["d_safe_m"]) / 2
+    assert worst <= margin
+    assert man["mission_checks"]["path_deviation_max_m"] == pytest.approx(worst, abs=2e-3)

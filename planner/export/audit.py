@@ -91,6 +91,19 @@ def _pad_spacing(homes: np.ndarray) -> float:
     return float(np.linalg.norm(homes[i, :2] - homes[j, :2], axis=1).min())
 
 
+def path_deviation(mission) -> float:
+    """[m] the farthest any point of ``mission``'s timed reference lies from the straight
+    segment between the waypoints around it (``mission.path_steps``)."""
+    p, worst = mission.xyz, 0.0
+    steps = mission.path_steps
+    for a, b in zip(steps[:-1], steps[1:]):
+        seg, pts = p[b] - p[a], p[a:b + 1] - p[a]
+        ll = float(seg @ seg)
+        s = np.clip(pts @ seg / ll, 0.0, 1.0) if ll > 0 else np.zeros(len(pts))
+        worst = max(worst, float(np.linalg.norm(pts - s[:, None] * seg, axis=1).max()))
+    return worst
+
+
 def _item_numbers(missions) -> dict:
     """Takeoff, speed and landing facts of the written items."""
     from planner.export.mavlink import MAV_CMD_NAV_LAND
@@ -106,16 +119,20 @@ def _item_numbers(missions) -> dict:
             "commanded_speed_max_mps": max(speeds) if speeds else 0.0,
             "speed_cap_mps": min(caps), "speeds_clipped": sum(m.speeds_clipped for m in missions),
             "commanded_speed_ok": (max(speeds) if speeds else 0.0) <= min(caps) * (1 + _REL),
-            "lands_on_home_ok": bool(lands), "firmware": missions[0].firmware,
+            "lands_on_home_ok": bool(lands),
+            "path_deviation_max_m": max(path_deviation(m) for m in missions),
+            "firmware": missions[0].firmware,
             "altitude_frame": missions[0].altitude_frame}
 
 
-def audit_mission(timeline, missions, *, ceiling: float | None = None) -> MissionAudit:
-    """:class:`MissionAudit` of ``timeline`` and the ``missions`` made from it."""
+def audit_mission(timeline, missions, *, ceiling: float | None = None,
+                  separation=None) -> MissionAudit:
+    """:class:`MissionAudit` of ``timeline`` and the ``missions`` made from it
+    (``separation``: :func:`separation_over_time` of it, if already computed)."""
     from planner.export.mavlink import min_takeoff_altitude
 
     prof, dt, xyz = timeline.profile, timeline.dt, timeline.xyz
-    sep = separation_over_time(xyz)
+    sep = separation_over_time(xyz) if separation is None else np.asarray(separation)
     kin = _kinematics(xyz, dt, prof.isotropic)
     t = timeline.t
     axes = ("v_xy",) if prof.isotropic else ("v_xy", "v_up", "v_down")
@@ -146,6 +163,9 @@ def audit_mission(timeline, missions, *, ceiling: float | None = None) -> Missio
                  and timeline.barrier_s <= timeline.t_arrive,
                  "mission_s": float(t[-1]), "source": timeline.source})
     nums.update(_item_numbers(missions))
+    margin = (nums["min_separation_m"] - timeline.d_safe) / 2
+    nums.update({"path_margin_m": margin,
+                 "path_ok": nums["path_deviation_max_m"] <= margin})
     need = min_takeoff_altitude(prof, missions[0].firmware)
     nums.update({"takeoff_need_m": need,
                  "takeoff_ok": nums["takeoff_min_m"] >= need * (1 - _REL)})
@@ -197,6 +217,9 @@ def audit_rows(audit: MissionAudit) -> list:
               f"{a['speed_cap_mps']:g} ({a['speeds_clipped']} legs clipped) | "
               f"{_ok(a['commanded_speed_ok'] and a['speeds_clipped'] == 0)} |",
               f"| every mission ends landing on its home | | | {_ok(a['lands_on_home_ok'])} |",
+              f"| waypoint path: farthest reference point from it [m] | "
+              f"{a['path_deviation_max_m']:.4f} | <= (min separation - d_safe) / 2 = "
+              f"{a['path_margin_m']:.4f} | {_ok(a['path_ok'])} |",
               ""]
     speeds = [k for k in ("v_xy_max", "v_up_max", "v_down_max") if k in audit.phases[0]]
     heads = {"v_xy_max": "horizontal speed [m/s]" if "v_up_max" in speeds else "speed [m/s]",
@@ -207,6 +230,12 @@ def audit_rows(audit: MissionAudit) -> list:
     lines += [f"| {p['name']} | {p['t_start_s']:.1f} | {p['t_end_s']:.1f} | "
               f"{f(p['min_separation_m'], '.4f')} | "
               + " | ".join(f"{p[k]:.3f}" for k in speeds) + " |" for p in audit.phases]
+    lines += ["", "Flown in step with the timed reference, straight between the waypoints, "
+              "every UAV stays within the waypoint-path distance above of its reference, so "
+              "a pair loses at most twice that: within the margin, the waypoint paths keep "
+              "d_safe too. An autopilot's own timing (vertical speeds, acceleration, corner "
+              "rounding within its acceptance radius) is not covered: the CSVs carry the "
+              "timing to track."]
     if not a["ground"]:
         lines += ["", "Mid-air starts: each home is the ground point below its start. The "
                   "climbs from the homes to the starts (the takeoff items) and the descents "

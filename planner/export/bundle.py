@@ -32,6 +32,11 @@ __all__ = ["MANIFEST", "EXPORT_FORMAT", "check_export_dir", "export_plan", "expo
            "fly_for_export"]
 
 MANIFEST = "export.json"
+#: [m] waypoints are added where the timeline strays farther than this from the straight
+#: path between two of them: 0.9 of half the separation margin (a pair flown along the
+#: waypoint paths in step loses at most twice it), between these bounds
+PATH_TOLERANCE_M = 0.25
+PATH_TOLERANCE_MIN_M = 0.01
 EXPORT_FORMAT = "swarmbarrier-export/1"
 
 
@@ -143,7 +148,7 @@ def _write_export(folder: Path, timeline, val, origin, *, label: str, seed: int,
                   settings: dict, ceiling, extra: dict) -> dict:
     """Missions from ``timeline``, checked (:func:`planner.export.audit.audit_mission`), then
     every file, the manifest last."""
-    from planner.export.audit import audit_mission, audit_rows
+    from planner.export.audit import audit_mission, audit_rows, separation_over_time
     from planner.export.formats import plan_document, reference_csv, waypoints_text
     from planner.export.mission import uav_missions
     from planner.export.report import plot_mission, plot_validation, report_markdown
@@ -154,8 +159,11 @@ def _write_export(folder: Path, timeline, val, origin, *, label: str, seed: int,
     if ceiling is not None:
         checks.positive("ceiling", ceiling)
     previous = _previous_files(folder) if folder.is_dir() else None
-    missions = uav_missions(timeline, origin, **settings)
-    audit = audit_mission(timeline, missions, ceiling=ceiling)
+    sep = separation_over_time(timeline.xyz)
+    margin = (float(sep.min()) - timeline.d_safe) / 2
+    tol = min(PATH_TOLERANCE_M, max(PATH_TOLERANCE_MIN_M, 0.9 * margin))
+    missions = uav_missions(timeline, origin, path_tolerance_m=tol, **settings)
+    audit = audit_mission(timeline, missions, ceiling=ceiling, separation=sep)
     width = max(2, len(str(timeline.n - 1)))
     files = []
     folder.mkdir(parents=True, exist_ok=True)
@@ -180,6 +188,7 @@ def _write_export(folder: Path, timeline, val, origin, *, label: str, seed: int,
     manifest = {"format": EXPORT_FORMAT, "origin": origin.to_dict(), "layout": label,
                 "n": timeline.n, "seed": seed,
                 "waypoint_interval_s": settings["waypoint_interval_s"],
+                "path_tolerance_m": tol,
                 "firmware": settings["firmware"], "altitude_frame": frame,
                 "frame": ("MAV_FRAME_GLOBAL_RELATIVE_ALT (3): altitude above each UAV's home"
                           if frame == "relative" else "MAV_FRAME_GLOBAL (0): absolute "

@@ -88,6 +88,8 @@ class UavMission:
     takeoff_raised : float, m — how much higher than the timeline's climb (0: not raised)
     speeds_clipped : int — legs whose mean speed was above the speed cap
     speed_cap : float, m/s
+    path_steps : tuple of int — the steps of the path's corners: the start, the top of the
+        climb, every waypoint, the end (the autopilot flies straight between them)
     """
 
     uav: int
@@ -103,6 +105,7 @@ class UavMission:
     takeoff_raised: float
     speeds_clipped: int
     speed_cap: float
+    path_steps: tuple = ()
 
     @property
     def commanded_speeds(self) -> list:
@@ -110,7 +113,8 @@ class UavMission:
 
 
 def uav_missions(timeline, origin: Origin, *, firmware: str = "px4",
-                 altitude_frame: str = "relative", waypoint_interval_s: float = 1.0) -> list:
+                 altitude_frame: str = "relative", waypoint_interval_s: float = 1.0,
+                 path_tolerance_m: float | None = None) -> list:
     """The :class:`UavMission` of every UAV of ``timeline``, placed at ``origin``.
 
     Parameters
@@ -121,6 +125,9 @@ def uav_missions(timeline, origin: Origin, *, firmware: str = "px4",
     altitude_frame : "relative" (above each UAV's home) or "amsl"
     waypoint_interval_s : float, s — timeline time between two waypoints (rounded to a
         whole number of steps, at least one)
+    path_tolerance_m : float, m, optional — add waypoints (at the farthest point, until none
+        is farther) wherever the timeline strays farther than this from the straight
+        segment between two waypoints
     """
     from planner.export.timeline import Timeline
     from planner.model import checks
@@ -132,9 +139,11 @@ def uav_missions(timeline, origin: Origin, *, firmware: str = "px4",
     checked_firmware(firmware)
     checked_frame(altitude_frame)
     checks.positive("waypoint_interval_s", waypoint_interval_s)
+    if path_tolerance_m is not None:
+        checks.positive("path_tolerance_m", path_tolerance_m)
     every = max(1, int(round(waypoint_interval_s / timeline.dt)))
-    return [_uav_mission(timeline, origin, i, firmware, altitude_frame, every)
-            for i in range(timeline.n)]
+    return [_uav_mission(timeline, origin, i, firmware, altitude_frame, every,
+                         path_tolerance_m) for i in range(timeline.n)]
 
 
 @dataclass(frozen=True)
@@ -158,7 +167,8 @@ class _Geo:
         return lat, lon, self.alt(k)
 
 
-def _uav_mission(timeline, origin, i: int, firmware: str, frame_name: str, every: int):
+def _uav_mission(timeline, origin, i: int, firmware: str, frame_name: str, every: int,
+                 tol: float | None):
     p = timeline.xyz[:, i]
     h = timeline.homes[i]
     home = tuple(float(v) for v in enu_to_geodetic(origin, h))  # computed once
@@ -175,14 +185,17 @@ def _uav_mission(timeline, origin, i: int, firmware: str, frame_name: str, every
     frame = ITEM_FRAME[frame_name]
     items, z_takeoff, raised = _takeoff(geo, timeline, k_top, frame, firmware)
     cap = speed_cap(timeline.profile, firmware)
-    body, clipped = _body(geo, _marks(p, k_top, k_desc, every, timeline.dt), k_top,
-                          timeline.dt, frame, cap)
+    marks = _marks(p, k_top, k_desc, every, timeline.dt)
+    if tol is not None:
+        marks = _refined(p, k_top, marks, tol)
+    body, clipped = _body(geo, marks, k_top, timeline.dt, frame, cap)
+    corners = sorted({0, k_top, *(k for k, _ in marks), len(p) - 1})
     land_alt = 0.0 if geo.relative else home[2]
     items += body + [MissionItem(MAV_CMD_NAV_LAND, frame,
                                  (0.0, 0.0, 0.0, math.nan, home[0], home[1], land_alt),
                                  tuple(map(float, h)))]
     return UavMission(i, int(timeline.slots[i]), home, tuple(items), timeline.t, p, lla,
-                      firmware, frame_name, z_takeoff, raised, clipped, cap)
+                      firmware, frame_name, z_takeoff, raised, clipped, cap, tuple(corners))
 
 
 def _climb_and_descent(p: np.ndarray, above: np.ndarray) -> tuple:
@@ -238,6 +251,28 @@ def _marks(p: np.ndarray, k_top: int, k_desc: int, every: int, dt: float) -> lis
     if not marks or max(marks) < k_desc:
         marks.setdefault(k_desc, 0.0)
     return sorted(marks.items())
+
+
+def _refined(p: np.ndarray, k_top: int, marks: list, tol: float) -> list:
+    """``marks`` with a waypoint added at the farthest step from the straight segment
+    between two waypoints, until every step is within ``tol`` of its segment
+    (Douglas-Peucker on the step sequence)."""
+    holds = dict(marks)
+    steps = sorted({k_top, *holds})
+    out, stack = [], list(zip(steps[:-1], steps[1:]))[::-1]
+    while stack:
+        a, b = stack.pop()
+        seg, pts = p[b] - p[a], p[a + 1:b] - p[a]
+        ll = float(seg @ seg)
+        if len(pts):
+            s = np.clip(pts @ seg / ll, 0.0, 1.0) if ll > 0 else np.zeros(len(pts))
+            off = np.linalg.norm(pts - s[:, None] * seg, axis=1)
+            if off.max() > tol:
+                m = a + 1 + int(np.argmax(off))
+                stack += [(m, b), (a, m)]
+                continue
+        out.append(b)
+    return [(k, holds.get(k, 0.0)) for k in out]
 
 
 def _body(geo: _Geo, marks: list, k_top: int, dt: float, frame: int, cap: float) -> tuple:
