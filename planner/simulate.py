@@ -304,6 +304,11 @@ def _fly_mission(args) -> int:
 
     result, doc, text = simulate_mission(args)
     emit(args.json, doc, lambda: text)
+    if args.plot:
+        from analysis.figures.mission import plot_mission_phases
+
+        plot_mission_phases(result, args.plot)
+        print(f"figure: {args.plot}", file=sys.stderr)
     if args.save_trajectory:
         save_trajectory(result.run_result(), args.save_trajectory)
         print(f"trajectory: {args.save_trajectory}", file=sys.stderr)

@@ -157,6 +157,16 @@ def test_every_pair_keeps_d_safe_in_continuous_time(flown):
     assert result.violations == 0
 
 
+def test_separation_per_step_is_the_continuous_minimum(flown):
+    _, result = flown
+    gap = result.separation_per_step()
+    tr = result.trajectory
+    assert gap.shape == (len(tr) - 1,)
+    assert gap.min() == pytest.approx(continuous_min_distance(tr), abs=1e-12)
+    for k in (0, len(gap) // 3, len(gap) - 1):  # single steps, independently
+        assert gap[k] == pytest.approx(continuous_min_distance(tr[k:k + 2]), abs=1e-12)
+
+
 def test_every_uav_starts_and_ends_at_rest_on_its_own_pad(flown):
     mission, result = flown
     tr = result.trajectory
@@ -312,8 +322,10 @@ def test_solve_saves_a_mission_that_simulate_flies(tmp_path, capsys):
     flown = json.loads(out.read_text())["mission"]["flown"]
     assert [p["phase"] for p in flown["phases"]] == list(PHASES)
     assert simulate(["--plan", str(mission_path), "--n", "3"]) == 2
-    page = tmp_path / "m.html"
-    assert simulate(["--plan", str(mission_path), "--html", str(page)]) == 0
+    page, figure = tmp_path / "m.html", tmp_path / "m.png"
+    assert simulate(["--plan", str(mission_path), "--html", str(page), "--plot",
+                     str(figure)]) == 0
+    assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     text = page.read_text(encoding="utf-8")
     assert "mission, N = 12" in text and "landing" in text
 

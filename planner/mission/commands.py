@@ -108,7 +108,7 @@ def simulate_mission(args):
     from planner.mission.fly import fly_mission
     from planner.mission.mission import Mission
 
-    for option in ("lose", "plot", "horizon", "algorithm", "n", "seed", "scenario", "vehicle"):
+    for option in ("lose", "horizon", "algorithm", "n", "seed", "scenario", "vehicle"):
         if getattr(args, option, None) is not None:
             raise UsageError(f"--plan {args.plan} is a mission: it is flown as saved (no "
                              f"--{option})")

@@ -169,6 +169,31 @@ class MissionResult:
     def within_limits(self) -> bool:
         return not any(p.exceeded for p in self.phases)
 
+    def separation_per_step(self) -> np.ndarray:
+        """``(K,)`` [m] the least pair distance during each step of :attr:`trajectory`, in
+        continuous time (every UAV on a straight segment at constant speed within a step),
+        ``inf`` for one UAV; pairs on a k-d tree of each step's midpoints, within the
+        farthest two UAVs can move in a step (no ``(n, n)`` array)."""
+        from scipy.spatial import cKDTree
+
+        tr = self.trajectory
+        out = np.full(len(tr) - 1, np.inf)
+        if tr.shape[1] < 2:
+            return out
+        step = np.linalg.norm(np.diff(tr, axis=0), axis=-1).max()  # longest step [m]
+        for k in range(len(tr) - 1):  # display and report only: not a flight step
+            p0, p1 = tr[k], tr[k + 1]
+            mid = 0.5 * (p0 + p1)
+            d0 = cKDTree(mid).query(mid, k=2)[0][:, 1].min()
+            pairs = cKDTree(mid).query_pairs(d0 + step, output_type="ndarray")
+            i, j = pairs[:, 0], pairs[:, 1]
+            r0, dr = p0[i] - p0[j], (p1[i] - p1[j]) - (p0[i] - p0[j])
+            dd = np.einsum("pk,pk->p", dr, dr)
+            s = np.where(dd > 0, np.clip(-np.einsum("pk,pk->p", r0, dr)
+                                         / np.where(dd > 0, dd, 1.0), 0.0, 1.0), 0.0)
+            out[k] = float(np.linalg.norm(r0 + s[:, None] * dr, axis=-1).min())
+        return out
+
     def phase(self, name: str) -> PhaseReport:
         for p in self.phases:
             if p.name == name:
