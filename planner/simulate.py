@@ -163,7 +163,9 @@ def _parser() -> Parser:
     p.add_argument("--horizon", type=positive_float, default=None,
                    help="simulated time [s] (default: until the threat reaches the plane)")
     p.add_argument("--json", metavar="PATH", help="write the results as JSON ('-' = stdout)")
-    p.add_argument("--plot", metavar="PATH.png", help="write a PNG of trial 0")
+    p.add_argument("--plot", metavar="PATH.png",
+                   help="write a PNG of trial 0 (of a mission: altitude and least pair "
+                        "distance over time, the phases shaded)")
     p.add_argument("--save-trajectory", metavar="FILE.npz", default=None,
                    help="write every trial's positions (steps+1, trials, n, 3) [m], dt [s], "
                         "slots and hover steps as a NumPy .npz file")
