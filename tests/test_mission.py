@@ -353,9 +353,27 @@ def test_solve_without_launch_has_no_mission(tmp_path):
     assert "mission" not in json.loads((tmp_path / "s.json").read_text())
 
 
+def _audits_agree(result) -> None:
+    """The per-axis audit read off the trajectory equals the executor's own audit."""
+    pairs = {"max_speed_mps": "max_speed_mps", "max_accel_mps2": "max_accel_mps2",
+             "max_horizontal_speed_mps": "speed_xy", "max_climb_mps": "climb",
+             "max_descent_mps": "descent", "max_horizontal_accel_mps2": "accel_xy",
+             "max_up_accel_mps2": "accel_up", "max_down_accel_mps2": "accel_down"}
+    for p in result.phases:
+        for ours, theirs in pairs.items():
+            if theirs in p.executor_audit:
+                assert p.audit[ours] == pytest.approx(p.executor_audit[theirs], rel=1e-9,
+                                                      abs=1e-9), (p.name, ours)
+
+
+def test_the_trajectory_audit_is_the_executors(flown):
+    _audits_agree(flown[1])
+
+
 def _check_ground_to_ground(sc: Scenario, n: int) -> None:
     mission = _mission(sc, n, hold_s=0.0)
     result = fly_mission(mission)
+    _audits_agree(result)
     tr = result.trajectory
     assert all(p.settled for p in result.phases)
     assert continuous_min_distance(tr, chunk=16) >= sc.safe_distance

@@ -69,6 +69,19 @@ def _flown(runs) -> np.ndarray:
     return np.concatenate([runs[0].trajectory[:1, 0]] + [r.trajectory[1:, 0] for r in runs])
 
 
+def _executor_audit(runs) -> dict:
+    """The executor's own kinematic audit of a phase (:mod:`planner.executor.audit`): the
+    largest speed and step acceleration and, where it kept them, the per-axis extremes, each
+    the largest over the phase's runs."""
+    out = {"max_speed_mps": max(float(r.max_speed_mps[0]) for r in runs),
+           "max_accel_mps2": max(float(r.max_accel_mps2[0]) for r in runs)}
+    tallies = [getattr(r, "axis_audit", None) for r in runs]
+    if all(t is not None for t in tallies):
+        for key in tallies[0].to_dict():
+            out[key] = max(float(np.asarray(getattr(t, key))[0]) for t in tallies)
+    return out
+
+
 def _report(name: str, start: int, runs, mission: Mission) -> PhaseReport:
     """The report of a phase flown as ``runs`` (the first and its retries)."""
     audit = axis_audit(_flown(runs), mission.scenario.dt)
@@ -84,7 +97,7 @@ def _report(name: str, start: int, runs, mission: Mission) -> PhaseReport:
         filter_brakes=total("filter_brakes"), ground_contacts=total("ground_contacts"),
         min_altitude_m=min(float(r.min_altitude_m[0]) for r in runs), audit=audit,
         exceeded=limit_excess(audit, mission.scenario.profile), retries=len(runs) - 1,
-        filtered=all(bool(r.safety) for r in runs))
+        filtered=all(bool(r.safety) for r in runs), executor_audit=_executor_audit(runs))
 
 
 def _fly_moving(mission: Mission, pos, vel, goals, *, law, rng) -> list:

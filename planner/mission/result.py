@@ -10,7 +10,7 @@ completion against the threat's arrival.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -81,6 +81,9 @@ class PhaseReport:
     retries : int — times the phase was flown again from where UAVs stalled
         (:data:`planner.mission.fly.MAX_RETRIES`)
     filtered : bool — every run of the phase was flown behind the safety filter
+    executor_audit : dict — the executor's own kinematic audit of the phase (largest speed
+        and step acceleration, and the per-axis extremes where it kept them), which
+        :attr:`audit` recomputes from the trajectory
     """
 
     name: str
@@ -98,6 +101,7 @@ class PhaseReport:
     exceeded: dict
     retries: int = 0
     filtered: bool = True
+    executor_audit: dict = field(default_factory=dict)
 
     @property
     def start_s(self) -> float:
@@ -114,6 +118,7 @@ class PhaseReport:
                 "violations": self.violations, "collisions": self.collisions,
                 "filter_brakes": self.filter_brakes, "ground_contacts": self.ground_contacts,
                 "min_altitude_m": self.min_altitude_m, "audit": dict(self.audit),
+                "executor_audit": dict(self.executor_audit),
                 "within_limits": not self.exceeded,
                 "exceeded": {k: {"value": v, "limit": lim}
                              for k, (v, lim) in self.exceeded.items()}}
