@@ -433,3 +433,78 @@ def test_waypoint_paths_stay_within_the_separation_margin(px4):
     margin = (min_separation_continuous(px4["xyz"]) - man["d_safe_m"]) / 2
     assert worst <= margin
     assert man["mission_checks"]["path_deviation_max_m"] == pytest.approx(worst, abs=2e-3)
+
+
+def _random_timeline(rng, profile):
+    """A synthetic ground timeline: UAVs on pads 3 m apart, each climbing, flying a few
+    random piecewise-linear legs with holds (speeds within the profile), back over its pad
+    and down; not a safe flight, only a shape for the item builder."""
+    from planner.export.timeline import Timeline
+
+    n, dt = int(rng.integers(1, 4)), 0.1
+    pads = np.column_stack([np.arange(n) * 3.0 + rng.uniform(-40, 40), np.full(n, 5.0),
+                            np.zeros(n)])
+    tracks = []
+    for i in range(n):
+        pts = [pads[i], pads[i] + [0, 0, rng.uniform(3.0, 20.0)]]
+        for _ in range(int(rng.integers(0, 4))):
+            pts.append(pts[-1] + np.append(rng.uniform(-30, 30, 2), rng.uniform(-2, 5)))
+            pts[-1][2] = max(pts[-1][2], 3.0)
+        pts += [np.append(pads[i][:2], pts[-1][2]), pads[i]]
+        track = [pts[0]] * int(rng.integers(1, 5))  # waits on the pad
+        for a, b in zip(pts[:-1], pts[1:]):
+            d = b - a
+            t = max(np.linalg.norm(d[:2]) / (0.8 * profile.v_xy),
+                    d[2] / (0.8 * profile.v_up), -d[2] / (0.8 * profile.v_down), dt)
+            k = int(np.ceil(t / dt))
+            track += [a + d * s for s in np.linspace(0, 1, k + 1)[1:]]
+            track += [b] * int(rng.integers(0, 30))  # holds
+        tracks.append(np.array(track))
+    K = max(len(t) for t in tracks)
+    xyz = np.stack([np.vstack([t, np.repeat(t[-1:], K - len(t), axis=0)]) for t in tracks],
+                   axis=1)
+    return Timeline(dt, xyz, pads, np.arange(n), (("all", 0, K - 1),), 10.0, 5.0, True,
+                    2.0, profile, "synthetic")
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_item_builder_invariants_on_random_timelines(seed, tmp_path):
+    """Whatever the shape: home == takeoff == landing lat/lon exactly, PX4 takeoff first and
+    high enough, speeds within the cap, every waypoint a point of the timeline within the
+    path tolerance, files that both strict parsers and pymavlink read the same."""
+    from planner.export.audit import path_deviation
+    from planner.export.formats import plan_document, waypoints_text
+    from planner.export.mission import uav_missions
+    from planner.io import to_jsonable
+
+    rng = np.random.default_rng(seed)
+    profile = _profile(["px4-multicopter", "ardupilot-copter"][seed % 2])
+    firmware = ["px4", "ardupilot"][seed % 2]
+    frame = ["relative", "amsl"][(seed // 2) % 2]
+    tl = _random_timeline(rng, profile)
+    missions = uav_missions(tl, _origin(), firmware=firmware, altitude_frame=frame,
+                            path_tolerance_m=0.05)
+    for m in missions:
+        (tmp_path / "m.waypoints").write_text(waypoints_text(m))
+        rows = read_waypoints(tmp_path / "m.waypoints")
+        doc = json.loads(json.dumps(to_jsonable(plan_document(m, cruise_speed=5.0,
+                                                              hover_speed=5.0)),
+                                    allow_nan=False))
+        items = doc["mission"]["items"]
+        home = doc["mission"]["plannedHomePosition"]
+        takeoff = next(r for r in rows if r["command"] == 22)
+        assert takeoff["params"][4:6] == home[:2] == rows[-1]["params"][4:6]
+        assert rows[-1]["command"] == 21 and rows[-2]["command"] == 16
+        if firmware == "px4":
+            assert px4_rejects(rows, profile.acceptance_radius) == []
+        speeds = [r["params"][1] for r in rows if r["command"] == 178]
+        assert all(0 < s <= min(profile.v_xy, PX4_XY_VEL_MAX) for s in speeds)
+        assert len(items) == len(rows) - 1
+        assert path_deviation(m) <= 0.05 + 1e-9
+        p = tl.xyz[:, m.uav]
+        for it in m.items:
+            if it.command == 16:  # on a sample of the timeline, its hold a held time
+                k = int(np.argmin(np.linalg.norm(p - it.xyz, axis=1)))
+                assert np.array_equal(p[k], it.xyz)
+                held = int(round(it.params[0] / tl.dt))
+                assert np.all(p[k:k + held + 1] == p[k])

@@ -203,8 +203,9 @@ def _climb_and_descent(p: np.ndarray, above: np.ndarray) -> tuple:
     descent (both above the home)."""
     k_top = int(np.argmin(above)) - 1 if not above.all() else len(p) - 1
     k_desc = len(p) - int(np.argmin(above[::-1])) if not above.all() else 0
-    if k_desc <= k_top:  # never leaves the vertical of its home
-        k_top = k_desc = int(np.argmax(p[:, 2]))
+    if k_desc <= k_top:  # never leaves the vertical of its home: up, (hover,) down
+        top = np.flatnonzero(p[:, 2] >= p[:, 2].max() - _STILL_M)
+        k_top, k_desc = int(top[0]), int(top[-1])
     return k_top, k_desc
 
 
@@ -259,7 +260,8 @@ def _refined(p: np.ndarray, k_top: int, marks: list, tol: float) -> list:
     (Douglas-Peucker on the step sequence)."""
     holds = dict(marks)
     steps = sorted({k_top, *holds})
-    out, stack = [], list(zip(steps[:-1], steps[1:]))[::-1]
+    out = [k_top] if k_top in holds else []
+    stack = list(zip(steps[:-1], steps[1:]))[::-1]
     while stack:
         a, b = stack.pop()
         seg, pts = p[b] - p[a], p[a + 1:b] - p[a]
