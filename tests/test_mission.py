@@ -437,3 +437,35 @@ def test_random_pads_profiles_and_layouts_keep_every_guarantee(case):
     assert within_profile(tr, sc.dt, sc.profile)
     assert tr[result.phase("takeoff").end_step][:, 2].min() >= max(
         2.5, sc.profile.min_takeoff_altitude) - 1e-9
+
+
+@pytest.mark.parametrize("margin", [-0.3, -1.0])
+def test_phases_cut_short_are_flown_again_and_reported(monkeypatch, margin):
+    """Runs cut before their UAVs can be at rest (a negative settle margin) take the retry
+    path: each retry starts from where and how fast the last run left the UAVs, so the
+    flight stays one piece within the limits and d_safe; a phase still short of its goals
+    after the last retry says so, and then so does the barrier."""
+    import planner.mission.fly as fly
+
+    monkeypatch.setattr(fly, "SETTLE_MARGIN_S", margin)
+    sc = Scenario()
+    mission = _mission(sc, 12)
+    result = fly.fly_mission(mission)
+    tr = result.trajectory
+    assert any(p.retries for p in result.phases)
+    assert all(p.retries <= fly.MAX_RETRIES for p in result.phases)
+    assert all(a.end_step == b.start_step for a, b in zip(result.phases, result.phases[1:]))
+    assert continuous_min_distance(tr) >= sc.safe_distance
+    v = np.concatenate([np.zeros((1, mission.n, 3)), np.diff(tr, axis=0) / sc.dt])
+    assert np.linalg.norm(v, axis=-1).max() <= sc.v_max * (1 + 1e-9)  # no jump between runs
+    kick = np.linalg.norm(np.diff(v, axis=0), axis=-1).max()  # nor a kick: each run
+    assert kick <= sc.a_max * sc.dt * (1 + 1e-9)  # starts from the last one's velocities
+    for p, (_, _, goals) in zip(result.phases, mission.legs()):
+        at_rest_on_goal = (np.linalg.norm(tr[p.end_step] - goals, axis=-1).max() <= 1e-9
+                           and np.linalg.norm(tr[p.end_step] - tr[p.end_step - 1],
+                                              axis=-1).max() <= 1e-9)
+        assert p.settled == at_rest_on_goal, p.name
+    transit = result.phase("transit")
+    assert np.isfinite(result.barrier_s) == transit.settled
+    if not transit.settled:
+        assert result.late_s == np.inf and result.to_dict()["in_time"] is False

@@ -56,7 +56,7 @@ def _fly_phase(mission: Mission, pos, vel, goals, *, hold_steps: int | None, law
     ref = straight_line_reference(sc, pos, goals)
     steps = hold_steps
     if steps is None:
-        steps = int(ref.steps[0]) + 1 + int(np.ceil(SETTLE_MARGIN_S / sc.dt))
+        steps = max(1, int(ref.steps[0]) + 1 + int(np.ceil(SETTLE_MARGIN_S / sc.dt)))
     moving = vel is not None and np.any(vel)
     return run(sc, mission.n, [rng], law=law, starts=pos[None], slots=goals[None],
                reference=ref, record=True, horizon_s=steps * sc.dt,
