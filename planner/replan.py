@@ -136,7 +136,9 @@ class BrakeResult:
 
 def brake_to_rest(scenario: Scenario, pos: np.ndarray, vel: np.ndarray) -> BrakeResult:
     """Every UAV brakes in line at ``a_max`` until it is at rest: ``v <- v - min(|v|,
-    a_max dt) v/|v|``, ``x <- x + v dt``, the move of the executor's step. It is the safety
+    a_max dt) v/|v|``, ``x <- x + v dt``, the move of the executor's step (under a per-axis
+    vehicle profile at the rate of each UAV's direction instead,
+    :func:`planner.executor.axes.brake_rate`). It is the safety
     filter's own fallback, so for a swarm that flew behind the filter the braking corridors
     are clear of each other and of the ground (docs/model.md §3.3); the continuous-time pair
     account and the kinematic audit of the executor check it here, step by step (a few
@@ -145,10 +147,17 @@ def brake_to_rest(scenario: Scenario, pos: np.ndarray, vel: np.ndarray) -> Brake
 
     p = checks.finite_array("positions", pos, (3,)).reshape(-1, pos.shape[-2], 3).copy()
     v = checks.finite_array("velocities", vel, (3,)).reshape(p.shape).copy()
-    dt, dec = scenario.dt, scenario.a_max * scenario.dt
+    dt, prof = scenario.dt, scenario.profile
     speed = np.linalg.norm(v, axis=-1)
     unit = np.divide(v, speed[..., None], out=np.zeros_like(v), where=speed[..., None] > 0)
-    steps = int(np.ceil(float(speed.max(initial=0.0)) / dec - 1e-12))
+    if prof.isotropic:
+        dec = prof.a_xy * dt
+        steps = int(np.ceil(float(speed.max(initial=0.0)) / dec - 1e-12))
+    else:
+        from planner.executor.axes import brake_rate
+
+        dec = brake_rate(v, prof) * dt
+        steps = int(np.ceil(float((speed / dec).max(initial=0.0)) - 1e-12))
     tally = safety.start_tally(p, scenario)
     kin = audit.start_audit(p, scenario)
     for _ in range(steps):  # over steps, not UAVs

@@ -266,3 +266,21 @@ def test_the_checks_catch_an_unfiltered_dive_and_the_point_mass_clamp():
               kernel="numpy")
     vel = np.diff(res.trajectory, axis=0) / sc.dt
     assert -vel[..., 2].min() > 2 * prof.v_down
+
+
+def test_brake_to_rest_brakes_each_direction_at_its_own_rate():
+    """The re-plan's stop (planner/replan.py) is the filter's fallback: a pure climb of the
+    'flat' profile brakes at a_down, a level flight at a_xy, each over its own distance."""
+    from planner.replan import brake_to_rest
+
+    prof = PROFILES[0]
+    sc = BOX.replace(vehicle=prof)
+    pos = np.array([[[0.0, 0.0, 5.0], [10.0, 0.0, 5.0]]])
+    vel = np.array([[[0.0, 0.0, prof.v_up], [prof.v_xy, 0.0, 0.0]]])
+    out = brake_to_rest(sc, pos, vel)
+    assert out.steps == int(np.ceil(prof.v_up / (prof.a_down * sc.dt) - 1e-12))
+    np.testing.assert_array_equal(out.final_vel, 0.0)
+    climb = braking_length(prof.v_up, brake=prof.a_down, dt=sc.dt)
+    level = braking_length(prof.v_xy, brake=prof.a_xy, dt=sc.dt)
+    np.testing.assert_allclose(out.final_pos[0, 0], [0.0, 0.0, 5.0 + climb], atol=1e-9)
+    np.testing.assert_allclose(out.final_pos[0, 1], [10.0 + level, 0.0, 5.0], atol=1e-9)
