@@ -70,6 +70,7 @@ _SPEED_GROUND = 1  # DO_CHANGE_SPEED param 1: ground speed
 _ABOVE_M = 1e-6  # [m] horizontally this close to its home, a UAV is above it
 _STILL_M = 1e-9  # [m] a UAV moving less in a step is at rest
 _LEG_M = 1e-3  # [m] a leg with less horizontal motion commands no speed
+_CLIP_REL = 1e-5  # a leg's mean speed this close above the cap is a cruise at the cap
 
 
 @dataclass(frozen=True)
@@ -288,7 +289,7 @@ def _body(geo: _Geo, marks: list, k_top: int, dt: float, frame: int, cap: float)
         if k > prev and length > _LEG_M and moving > 0:
             speed = max(MIN_SPEED, length / moving)
             if speed > cap:
-                clipped += 1
+                clipped += speed > cap * (1 + _CLIP_REL)  # not the rounding of a cruise at it
                 speed = cap
             if commanded is None or abs(speed - commanded) > SPEED_STEP:
                 items.append(MissionItem(MAV_CMD_DO_CHANGE_SPEED, MAV_FRAME_MISSION,
