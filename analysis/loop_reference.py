@@ -327,9 +327,13 @@ def run_loop(scenario: Scenario, n: int, rng: np.random.Generator, *, steps: int
     """Fly one trial of ``n`` UAVs for ``steps`` steps with plain Python loops.
 
     ``rng`` is the trial's generator (``planner.model.rng.trial_rngs(seed, n, 1)[0]``); the
-    draws follow :func:`planner.executor.engine.run` so both give the same flight.
+    draws follow :func:`planner.executor.engine.run` so both give the same flight. The
+    point mass only: a scenario with per-axis vehicle limits is refused (``ValueError``).
     """
     sc = scenario
+    if not sc.profile.isotropic:
+        raise ValueError(f"scenario: the plain-Python loop reference flies the point mass "
+                         f"only, not the per-axis vehicle {sc.profile.name!r}")
     law = law or HybridLaw()
     filtered = law.safety_filter if safety_filter is None else bool(safety_filter)
     rules = LoopRules.of(sc, grid)
