@@ -84,6 +84,14 @@ def _kinematics(xyz: np.ndarray, dt: float, isotropic: bool) -> dict:
             "a_down": np.maximum(-a[..., 2], 0.0)}
 
 
+def _phase_max(values: np.ndarray, axis: str, k0: int, k1: int) -> float:
+    """Largest of a speed over a phase's steps ``k0 -> k1`` (rows ``k0 .. k1 - 1``) or of
+    an acceleration inside it (at ``t_k0+1 .. t_k1-1``; the changes at the phase's ends
+    involve the neighbouring phase's steps and count in the whole mission's rows)."""
+    part = values[k0:k1] if axis.startswith("v") else values[k0 + 1:k1]
+    return float(part.max()) if part.size else 0.0
+
+
 def _pad_spacing(homes: np.ndarray) -> float:
     if len(homes) < 2:
         return math.inf
@@ -135,11 +143,11 @@ def audit_mission(timeline, missions, *, ceiling: float | None = None,
     sep = separation_over_time(xyz) if separation is None else np.asarray(separation)
     kin = _kinematics(xyz, dt, prof.isotropic)
     t = timeline.t
-    axes = ("v_xy",) if prof.isotropic else ("v_xy", "v_up", "v_down")
+    axes = ("v_xy", "a_xy") if prof.isotropic else ("v_xy", "v_up", "v_down", "a_xy",
+                                                     "a_up", "a_down")
     phases = [{"name": name, "t_start_s": k0 * dt, "t_end_s": k1 * dt,
                "min_separation_m": float(sep[min(k0 + 1, k1):k1 + 1].min()),
-               **{f"{ax}_max": float(kin[ax][k0:k1].max()) if k1 > k0 else 0.0
-                  for ax in axes}}
+               **{f"{ax}_max": _phase_max(kin[ax], ax, k0, k1) for ax in axes}}
               for name, k0, k1 in timeline.phases]  # the steps k0 -> k1 (k0 alone if empty)
     nums = {"n": timeline.n, "d_safe_m": timeline.d_safe, "min_separation_m": float(sep.min()),
             "separation_ok": bool(sep.min() >= timeline.d_safe)}
@@ -221,9 +229,13 @@ def audit_rows(audit: MissionAudit) -> list:
               f"{a['path_deviation_max_m']:.4f} | <= (min separation - d_safe) / 2 = "
               f"{a['path_margin_m']:.4f} | {_ok(a['path_ok'])} |",
               ""]
-    speeds = [k for k in ("v_xy_max", "v_up_max", "v_down_max") if k in audit.phases[0]]
-    heads = {"v_xy_max": "horizontal speed [m/s]" if "v_up_max" in speeds else "speed [m/s]",
-             "v_up_max": "climb [m/s]", "v_down_max": "descent [m/s]"}
+    speeds = [k for k in ("v_xy_max", "v_up_max", "v_down_max", "a_xy_max", "a_up_max",
+                          "a_down_max") if k in audit.phases[0]]
+    iso = "v_up_max" not in speeds
+    heads = {"v_xy_max": "speed [m/s]" if iso else "horizontal speed [m/s]",
+             "v_up_max": "climb [m/s]", "v_down_max": "descent [m/s]",
+             "a_xy_max": "acceleration [m/s^2]" if iso else "horizontal acc. [m/s^2]",
+             "a_up_max": "up acc. [m/s^2]", "a_down_max": "down acc. [m/s^2]"}
     lines += ["| phase | from [s] | to [s] | minimum separation [m] | "
               + " | ".join(heads[k] for k in speeds) + " |",
               "|---|---|---|---|" + "---|" * len(speeds)]
