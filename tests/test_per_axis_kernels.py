@@ -87,3 +87,13 @@ def test_numba_runs_keep_the_per_axis_limits_and_the_separation(vehicle):
     assert res.violations.sum() == 0 and res.min_pair_distance.min() >= sc.safe_distance
     # the vertical limits did bind: someone climbed or sank at the limit
     assert max(vel[..., 2].max() / p.v_up, -vel[..., 2].min() / p.v_down) > 0.99
+
+
+def test_sparse_pairs_agree_with_dense_under_per_axis_limits():
+    """The sparse path's radii (the filter's reach, the tally's) follow the profile: the
+    same run on pair lists equals the dense numpy run."""
+    sc = BOX.replace(vehicle=FLAT)
+    a, b = (run(sc, 40, trial_rngs(5, 40, 2), kernel="numpy", pairs=p, horizon_s=2.5)
+            for p in ("dense", "sparse"))
+    _same_run(a, b)
+    assert a.filter_brakes.sum() > 0
