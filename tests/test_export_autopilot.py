@@ -508,3 +508,21 @@ def test_item_builder_invariants_on_random_timelines(seed, tmp_path):
                 assert np.array_equal(p[k], it.xyz)
                 held = int(round(it.params[0] / tl.dt))
                 assert np.all(p[k:k + held + 1] == p[k])
+
+
+def test_per_phase_numbers_recomputed_from_the_csvs(px4):
+    """The manifest's per-phase closest pair and largest speeds equal what the CSVs give
+    (up to their 6-decimal rounding)."""
+    xyz, t = px4["xyz"], px4["t"]
+    dt = float(np.median(np.diff(t)))
+    v = np.diff(xyz, axis=0) / dt
+    for p in px4["man"]["phases"]:
+        k0, k1 = int(round(p["t_start_s"] / dt)), int(round(p["t_end_s"] / dt))
+        assert p["min_separation_m"] == pytest.approx(
+            min_separation_continuous(xyz[k0:k1 + 1]), abs=1e-5)
+        part = v[k0:k1]
+        if len(part):
+            assert p["v_xy_max"] == pytest.approx(
+                np.linalg.norm(part[..., :2], axis=-1).max(), abs=1e-4)
+            assert p["v_up_max"] == pytest.approx(max(0.0, part[..., 2].max()), abs=1e-4)
+            assert p["v_down_max"] == pytest.approx(max(0.0, -part[..., 2].min()), abs=1e-4)
