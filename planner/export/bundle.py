@@ -101,7 +101,9 @@ def export_plan(plan, origin, directory, *, result=None, waypoint_interval_s: fl
     ceiling : float, m, optional — the highest altitude the report accepts
     hold_s : float, s — hold on the slots this long after the threat's arrival
 
-    Returns the manifest (also written as ``export.json``).
+    Returns
+    -------
+    dict — the manifest (also written as ``export.json``)
     """
     from planner.export.report import validate_flight
     from planner.export.timeline import plan_timeline
@@ -127,8 +129,13 @@ def export_mission(result, origin, directory, *, waypoint_interval_s: float = 1.
                    altitude_frame: str = "relative", ceiling: float | None = None) -> dict:
     """Write the export folder of a ground mission flown end to end (``result``, a
     :class:`planner.mission.MissionResult`): every UAV from its pad to its landing on it
-    (:func:`planner.export.timeline.mission_timeline`). Parameters as :func:`export_plan`.
-    Returns the manifest."""
+    (:func:`planner.export.timeline.mission_timeline`). The other parameters are
+    :func:`export_plan`'s.
+
+    Returns
+    -------
+    dict — the manifest (also written as ``export.json``)
+    """
     from planner.export.report import validate_flight
     from planner.export.timeline import mission_timeline
 
