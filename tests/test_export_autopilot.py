@@ -526,3 +526,19 @@ def test_per_phase_numbers_recomputed_from_the_csvs(px4):
                 np.linalg.norm(part[..., :2], axis=-1).max(), abs=1e-4)
             assert p["v_up_max"] == pytest.approx(max(0.0, part[..., 2].max()), abs=1e-4)
             assert p["v_down_max"] == pytest.approx(max(0.0, -part[..., 2].min()), abs=1e-4)
+
+
+@pytest.mark.parametrize("kwargs, word", [({"firmware": "inav"}, "firmware"),
+                                          ({"altitude_frame": "agl"}, "altitude_frame"),
+                                          ({"ceiling": -1.0}, "ceiling"),
+                                          ({"hold_s": -2.0}, "hold_s"),
+                                          ({"waypoint_interval_s": 0.0}, "waypoint_interval_s")])
+def test_bad_export_settings_name_the_parameter_and_write_nothing(tmp_path, kwargs, word):
+    from planner.export.bundle import export_plan, fly_for_export
+    from planner.model.scenario import Scenario
+    from planner.plans import study_layouts
+
+    plan = study_layouts(Scenario(), 3, ["hex"], sigma=5.0, seed=1).plan("hex")
+    with pytest.raises(ValueError, match=word):
+        export_plan(plan, _origin(), tmp_path / "o", result=fly_for_export(plan), **kwargs)
+    assert not (tmp_path / "o").exists()
