@@ -2,7 +2,9 @@
 (planner/executor/axes.py, docs/model.md §3.3), tried against what could break it.
 
 Each piece is checked against an independent computation (the braking rate by bisection on
-the limits, the braking distance by stepping). Then random per-axis profiles, strongly
+the limits, the braking distance by stepping). The certificate's induction step is tried
+directly from adversarial random states (moving UAVs whose corridors are just d_safe apart,
+near the ground) with random desired velocities and goals. Then random per-axis profiles, strongly
 anisotropic ones among them (descent much slower than horizontal flight, weak downward
 acceleration; vertical faster than horizontal), fly dense random starts: the hybrid law
 (compiled kernel), planned flight from a dense field of ground pads to random slots (numpy,
@@ -22,7 +24,7 @@ import pytest
 from planner.executor.axes import brake_floor, brake_rate, clamp_per_axis
 from planner.executor.engine import run
 from planner.executor.laws import BoundLaw
-from planner.executor.limiter import braking_length
+from planner.executor.limiter import braking_length, limit_velocity, segment_distance_pairs
 from planner.executor.reference import straight_line_reference
 from planner.executor.state import Status
 from planner.executor.tracking import TrackingLaw
@@ -126,6 +128,109 @@ def test_braking_in_line_stays_in_the_corridor_within_the_limits(prof):
             x, vel = x + new * DT, new
             assert np.linalg.norm(np.cross(x, e)) <= 1e-9 and x @ e <= length + 1e-9
         assert np.linalg.norm(x) == pytest.approx(length, abs=1e-9)
+
+
+# ------------------------------------------------------------------ the induction step itself
+def _rates(v, prof):
+    """Vectorised bisection: the largest in-line braking rate of each velocity's direction
+    (``(m, 3)`` -> ``(m,)``), from the limits alone; ``brake_floor`` at rest."""
+    speed = np.linalg.norm(v, axis=1)
+    e = v / np.maximum(speed, 1e-300)[:, None]
+    lo, hi = np.zeros(len(v)), np.full(len(v), 1e3)
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        ok = _in_cylinder(-mid[:, None] * DT * e, prof.a_xy * DT, -prof.a_down * DT,
+                          prof.a_up * DT, tol=1.0)
+        lo, hi = np.where(ok, mid, lo), np.where(ok, hi, mid)
+    return np.where(speed > 0, lo, min(prof.a_xy, prof.a_up, prof.a_down))
+
+
+def _corridors(v, prof):
+    """Braking corridor vectors ``(m, 3)``: step the in-line brake at :func:`_rates` to rest
+    and add up the distance."""
+    speed = np.linalg.norm(v, axis=1)
+    b, s, length = _rates(v, prof), speed.copy(), np.zeros(len(v))
+    while np.any(s > 0):
+        s = np.maximum(s - b * DT, 0.0)
+        length += s * DT
+    return v * (length / np.maximum(speed, 1e-300))[:, None]
+
+
+def _corridor_gaps(pos, w):
+    """Least distance between the corridors of every pair ``(pairs,)`` of one state."""
+    i, j = np.triu_indices(len(pos), 1)
+    return segment_distance_pairs(pos[i], w[i], pos[j], w[j])
+
+
+def _random_states(prof, rng, states, n, sc):
+    """``states`` random swarms of ``n`` moving UAVs whose corridors are ``d_safe`` apart and
+    above the ground (random sequential addition from a pool of random positions and random
+    velocities within the speed limits)."""
+    pool = states * n * 30
+    pos = rng.uniform([-10.0, -10.0, 0.2], [10.0, 10.0, 9.0], (pool, 3))
+    vel = clamp_per_axis(np.zeros((pool, 3)), rng.normal(size=(pool, 3)) * 40, prof, 1e3)
+    vel *= rng.uniform(0.0, 1.0, (pool, 1)) ** 0.5
+    w = _corridors(vel, prof)
+    fine = pos[:, 2] + np.minimum(w[:, 2], 0.0) >= sc.ground_clearance + 1e-3
+    out, k = [], 0
+    for _ in range(states):
+        kept = []
+        while len(kept) < n and k < pool:
+            if fine[k] and (not kept or segment_distance_pairs(
+                    pos[kept], w[kept], np.repeat(pos[k:k + 1], len(kept), 0),
+                    np.repeat(w[k:k + 1], len(kept), 0)).min() >= sc.safe_distance + 1e-3):
+                kept.append(k)
+            k += 1
+        assert len(kept) == n, "the pool ran out"
+        out.append(kept)
+    idx = np.array(out)
+    return pos[idx], vel[idx]
+
+
+@pytest.mark.parametrize("prof", PROFILES, ids=IDS)
+def test_corridors_apart_stay_apart_step_after_step(prof):
+    """The certificate's induction step, from adversarial random states (fast UAVs in
+    random directions, close to each other and to the ground) and random desired velocities
+    and goals, five steps in a row: every step within the limits, no pair within d_safe at
+    any instant, the next corridors (recomputed here from the limits) d_safe apart and above
+    the ground."""
+    sc = BOX.replace(vehicle=prof)
+    rng = np.random.default_rng(11)
+    states, n = 30, 10
+    pos, vel = _random_states(prof, rng, states, n, sc)
+    hov = np.zeros((states, n), dtype=bool)
+    brakes = 0
+    for _ in range(5):
+        v_star = rng.normal(size=pos.shape) * rng.choice([1.0, 10.0, 40.0], (states, n, 1))
+        goal = pos + rng.normal(size=pos.shape) * rng.choice([0.05, 1.0, 5.0], (states, n, 1))
+        own = rng.random((states, n)) < 0.5
+        new, braked = limit_velocity(pos, vel, v_star, hov, sc, goal=goal, own_goal=own,
+                                     filtered=True)
+        brakes += int(braked.sum())
+        assert np.all(_in_cylinder(new, prof.v_xy, -prof.v_down, prof.v_up))
+        assert np.all(_in_cylinder(new - vel, prof.a_xy * sc.dt, -prof.a_down * sc.dt,
+                                   prof.a_up * sc.dt))
+        moved = pos + new * sc.dt
+        assert _pair_gaps(np.stack([pos, moved])).min() >= sc.safe_distance
+        pos, vel = moved, new
+        w = _corridors(vel.reshape(-1, 3), prof).reshape(vel.shape)
+        assert np.all(pos[..., 2] + np.minimum(w[..., 2], 0.0) >= sc.ground_clearance - 1e-9)
+        for b in range(states):
+            assert _corridor_gaps(pos[b], w[b]).min() >= sc.safe_distance
+    assert brakes > 0  # the filter refused some candidates
+
+
+def test_the_induction_check_catches_an_unfiltered_step():
+    """The same states and draws without the filter: the next corridors do meet."""
+    prof = PROFILES[2]
+    sc = BOX.replace(vehicle=prof)
+    rng = np.random.default_rng(11)
+    pos, vel = _random_states(prof, rng, 30, 10, sc)
+    v_star = rng.normal(size=pos.shape) * rng.choice([1.0, 10.0, 40.0], (30, 10, 1))
+    new, _ = limit_velocity(pos, vel, v_star, np.zeros((30, 10), dtype=bool), sc)
+    pos = pos + new * sc.dt
+    w = _corridors(new.reshape(-1, 3), prof).reshape(new.shape)
+    assert min(_corridor_gaps(pos[b], w[b]).min() for b in range(30)) < sc.safe_distance
 
 
 # ------------------------------------------------------------------ flights that try to break it
