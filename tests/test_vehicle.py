@@ -351,8 +351,8 @@ def test_facade_plan_takes_a_vehicle():
 
 
 def test_compiled_flight_audits_per_axis_from_its_record():
-    """The compiled kernel keeps no per-axis extremes; a recorded flight gets them from its
-    trajectory, an unrecorded one says they are not available."""
+    """The compiled kernel's per-axis extremes equal those recomputed from its recorded
+    trajectory, and an unrecorded flight keeps the same ones."""
     from planner.executor.engine import run
     from planner.model.rng import trial_rngs
 
@@ -365,7 +365,9 @@ def test_compiled_flight_audits_per_axis_from_its_record():
     assert all(r["within"] for r in audit.axis_rows(res.axis_audit, sc.profile))
     bare = run(sc, 6, trial_rngs(0, 6, 2), kernel="numba", horizon_s=5.0)
     report = audit.axis_report(bare)
-    assert bare.axis_audit is None and report["rows"] is None and "compiled" in report["note"]
+    assert report["rows"] == audit.axis_rows(res.axis_audit, sc.profile)
+    for field, *_ in audit.AXES:
+        assert np.array_equal(getattr(bare.axis_audit, field), getattr(res.axis_audit, field))
 
 
 def test_example_vehicle_file_loads_as_vehicle_and_as_scenario():

@@ -155,8 +155,7 @@ def axis_report(result) -> dict | None:
         return None
     if result.axis_audit is None:
         return {"vehicle": sc.vehicle.name, "rows": None,
-                "note": "this flight path (the compiled kernel) keeps no per-axis extremes "
-                        "unless the flight is recorded"}
+                "note": "this flight path keeps no per-axis extremes"}
     return {"vehicle": sc.vehicle.name, "rows": axis_rows(result.axis_audit, sc.profile)}
 
 

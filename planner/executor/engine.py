@@ -262,7 +262,7 @@ def _result(scenario: Scenario, bound: BoundLaw, start: _Start, flown, *, planne
     state, _, tally, kin, brakes, steps, traj = flown
     axes = kin.axes
     if axes is None and start.kin.axes is not None and traj is not None:
-        # a flight path that keeps no per-axis extremes (the compiled kernel): from its record
+        # a flight path that keeps no per-axis extremes: from its record
         axes = audit.trajectory_axes(traj, scenario.dt, start.state.vel)
     return RunResult(
         scenario=scenario, law=bound.name, mode=Mode.PLANNED if planned else Mode.TWO_PHASE,

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from planner.executor.audit import KinematicTally
+from planner.executor.audit import AXES, AxisTally, KinematicTally
 from planner.executor.axes import brake_floor
 from planner.executor.compiled import layout as lay
 from planner.executor.deployment import LANDED_M
@@ -90,9 +90,10 @@ def unsupported(bound, *, slots, reference, sparse: bool) -> str | None:
     return "; ".join(why) or None
 
 
-def _params(bound, rules, *, filtered: bool, stop_when_settled: bool):
+def _params(bound, rules, *, filtered: bool, stop_when_settled: bool, axes: bool = False):
     """The kernel's :class:`~planner.executor.compiled.layout.Params`: the ``fp`` (float64)
-    and ``ip`` (int64) parameter arrays."""
+    and ``ip`` (int64) parameter arrays; ``axes``: keep the per-axis extremes (the audit
+    has them, :attr:`KinematicTally.axes`)."""
     sc, law = bound.scenario, bound.law
     fl, prof = law.fields, bound.scenario.profile
     fp = np.empty(lay.N_FLOAT)
@@ -125,7 +126,7 @@ def _params(bound, rules, *, filtered: bool, stop_when_settled: bool):
     ip = np.empty(lay.N_INT, dtype=np.int64)
     ip[lay.STALL_STEPS], ip[lay.REACH], ip[lay.BRAKING] = law.stall_steps, reach, law.braking
     ip[lay.FILTERED], ip[lay.STOP_SETTLED] = filtered, stop_when_settled
-    ip[lay.ISOTROPIC] = prof.isotropic
+    ip[lay.ISOTROPIC], ip[lay.AXIS_AUDIT] = prof.isotropic, axes
     return lay.Params(fp, ip)
 
 
@@ -148,11 +149,15 @@ class _Trials:
         self.counts[:, lay.VIOLATIONS] = tally.violations
         self.counts[:, lay.COLLISIONS] = tally.collisions
         self.counts[:, lay.CONTACTS] = kin.ground_contacts
-        self.extremes = np.empty((batch, lay.N_EXTREMES))
+        self.extremes = np.zeros((batch, lay.N_EXTREMES))
         self.extremes[:, lay.MIN_PAIR] = tally.min_pair
         self.extremes[:, lay.MAX_SPEED] = kin.max_speed
         self.extremes[:, lay.MAX_ACCEL] = kin.max_accel
         self.extremes[:, lay.MIN_ALT] = kin.min_altitude
+        self.axes = kin.axes is not None
+        if self.axes:
+            for at, (field, *_) in zip(lay.AXIS_EXTREMES, AXES):
+                self.extremes[:, at] = getattr(kin.axes, field)
 
     def advance(self, b: int, inputs: lay.Inputs, params: lay.Params, *, first_count: int,
                 n_steps: int, record) -> int:
@@ -178,7 +183,9 @@ class _Trials:
         kin = KinematicTally(max_speed=ext[:, lay.MAX_SPEED].copy(),
                              max_accel=ext[:, lay.MAX_ACCEL].copy(),
                              min_altitude=ext[:, lay.MIN_ALT].copy(),
-                             ground_contacts=cnt[:, lay.CONTACTS].copy())
+                             ground_contacts=cnt[:, lay.CONTACTS].copy(),
+                             axes=AxisTally(*(ext[:, at].copy() for at in lay.AXIS_EXTREMES))
+                             if self.axes else None)
         return state, HybridState(stall_count=self.stall), tally, kin, cnt[:, lay.BRAKES].copy()
 
 
@@ -204,7 +211,8 @@ def fly_hybrid(state: SwarmState, law_state, tally: SafetyTally, kin: KinematicT
     """
     batch, n = state.pos.shape[:2]
     k_u = bound.n_uniforms
-    params = _params(bound, rules, filtered=filtered, stop_when_settled=stop_when_settled)
+    params = _params(bound, rules, filtered=filtered, stop_when_settled=stop_when_settled,
+                     axes=kin.axes is not None)
     trials = _Trials(state, law_state, tally, kin)
     rec = np.empty((batch, steps_total + 1 if record else 0, n, 3))
     if record:
@@ -237,7 +245,8 @@ def step_hybrid(state: SwarmState, law_state, tally: SafetyTally, kin: Kinematic
     """One step of every trial through the kernel, as ``planner.executor.engine._step`` takes
     it (``uniforms`` ``(batch, n, k)`` this step's draws, ``count`` the step count at its end);
     returns ``(state, law_state, tally, kin, braked)`` with ``braked`` ``(batch,)``."""
-    params = _params(bound, rules, filtered=filtered, stop_when_settled=False)
+    params = _params(bound, rules, filtered=filtered, stop_when_settled=False,
+                     axes=kin.axes is not None)
     trials = _Trials(state, law_state, tally, kin)
     none = np.empty((0, state.n, 3))
     for b in range(state.batch):

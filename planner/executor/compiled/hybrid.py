@@ -12,6 +12,7 @@ Each stage is a function named after its numpy counterpart::
     x_{t+1}   move                         engine._step: pos + vel dt
     state     deployment.advance           deployment.advance
     tally     tally.tally_step, audit_step safety.tally_step, audit.audit_step
+    per axis  tally.axis_step              audit.axis_step (only with ip[AXIS_AUDIT])
 
 Same equations in the same order as the numpy code, on direct coordinate differences instead
 of Gram-matrix products, so the two agree to rounding (``tests/test_kernels.py``).
@@ -36,8 +37,8 @@ from __future__ import annotations
 from numba import njit
 
 from planner.executor.compiled import deployment, law, limiter
-from planner.executor.compiled.layout import BRAKES, DT, HOVERING, STOP_SETTLED
-from planner.executor.compiled.tally import audit_step, tally_step
+from planner.executor.compiled.layout import AXIS_AUDIT, BRAKES, DT, HOVERING, STOP_SETTLED
+from planner.executor.compiled.tally import audit_step, axis_step, tally_step
 from planner.provenance import source_digest
 
 __all__ = ["advance", "SOURCE_DIGEST"]
@@ -99,6 +100,7 @@ def _kernel(digest: str):
         fp, ip = params.fp, params.ip
         n = trial.pos.shape[0]
         stop_settled, keep = ip[STOP_SETTLED] != 0, record.shape[0] > 0
+        axis_audit = ip[AXIS_AUDIT] != 0
         lw, mw = law.law_work(n), limiter.limit_work(n)
         new_pos = trial.pos.copy()
         for k in range(n_steps):
@@ -115,6 +117,8 @@ def _kernel(digest: str):
                                tally.counts)
             tally_step(trial.pos, new_pos, trial.dist, fp, tally)  # safety.tally_step
             audit_step(trial.pos, new_pos, trial.vel, mw.new_vel, fp, tally)  # audit.audit_step
+            if axis_audit:  # audit.axis_step: a vehicle's per-axis extremes
+                axis_step(trial.vel, mw.new_vel, fp, tally)
             commit(trial.pos, trial.vel, new_pos, mw.new_vel)
             if keep:
                 record[k + 1] = trial.pos

@@ -28,15 +28,21 @@ N_FLOAT = 40
 # A_DOWN its vertical limits, V_BOUND, A_BOUND its speed_bound and accel_bound, B_FLOOR its
 # least braking rate (planner.executor.axes.brake_floor).
 # ---- Params.ip: integer parameters; REACH is 0 literal, 1 goal fade, 2 hover short range;
-# ISOTROPIC is 1 for an isotropic vehicle profile, 0 for per-axis limits
-STALL_STEPS, REACH, BRAKING, FILTERED, STOP_SETTLED, ISOTROPIC = range(6)
-N_INT = 6
+# ISOTROPIC is 1 for an isotropic vehicle profile, 0 for per-axis limits; AXIS_AUDIT is 1
+# when the scenario has a vehicle (the audit then keeps the per-axis extremes), else 0
+STALL_STEPS, REACH, BRAKING, FILTERED, STOP_SETTLED, ISOTROPIC, AXIS_AUDIT = range(7)
+N_INT = 7
 REACH_LITERAL, REACH_GOAL_FADE, REACH_HOVER_SHORT = 0, 1, 2
 # ---- Tally.counts (int64) and Tally.extremes (float64)
 TRIGGER, VIOLATIONS, COLLISIONS, CONTACTS, BRAKES = range(5)
 N_COUNTS = 5
 MIN_PAIR, MAX_SPEED, MAX_ACCEL, MIN_ALT = range(4)
-N_EXTREMES = 4
+# ... and the per-axis extremes (planner.executor.audit.AXES, in its order), kept only when
+# ip[AXIS_AUDIT]: largest |v_xy|, v_z, -v_z, |dv_xy| / dt, dv_z / dt, -dv_z / dt (0 if never
+# positive)
+SPEED_XY, CLIMB, DESCENT, ACCEL_XY, ACCEL_UP, ACCEL_DOWN = range(4, 10)
+AXIS_EXTREMES = (SPEED_XY, CLIMB, DESCENT, ACCEL_XY, ACCEL_UP, ACCEL_DOWN)
+N_EXTREMES = 10
 
 #: One trial's state (``SwarmState`` of one trial, the law's stall counters, the tally's pair
 #: distances): pos, vel, target, slot (n, 3) float64; status (n,) int8; assign_step,

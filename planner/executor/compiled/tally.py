@@ -5,6 +5,7 @@ stage here             numpy counterpart
 =====================  ===========================================
 :func:`tally_step`     ``planner.executor.safety.tally_step``
 :func:`audit_step`     ``planner.executor.audit.audit_step``
+:func:`axis_step`      ``planner.executor.audit.axis_step``
 =====================  ===========================================
 
 The tally's end-of-step distances (``dist``, updated in place) are the next step's.
@@ -12,14 +13,17 @@ The tally's end-of-step distances (``dist``, updated in place) are the next step
 
 from __future__ import annotations
 
+import math
+
 from numba import njit
 
 from planner.executor.compiled.kinematics import norm
-from planner.executor.compiled.layout import (COLLISIONS, CONTACTS, D_COLLIDE, D_SAFE, DT,
-                                              MAX_ACCEL, MAX_SPEED, MIN_ALT, MIN_PAIR,
-                                              VIOLATIONS, Z_LOW)
+from planner.executor.compiled.layout import (ACCEL_DOWN, ACCEL_UP, ACCEL_XY, CLIMB,
+                                              COLLISIONS, CONTACTS, D_COLLIDE, D_SAFE,
+                                              DESCENT, DT, MAX_ACCEL, MAX_SPEED, MIN_ALT,
+                                              MIN_PAIR, SPEED_XY, VIOLATIONS, Z_LOW)
 
-__all__ = ["tally_step", "audit_step"]
+__all__ = ["tally_step", "audit_step", "axis_step"]
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -79,3 +83,29 @@ def audit_step(pos, new_pos, vel, new_vel, fp, tally):
             counts[CONTACTS] += 1
     extremes[MAX_SPEED] = max(extremes[MAX_SPEED], top_speed)
     extremes[MAX_ACCEL] = max(extremes[MAX_ACCEL], top_dv / fp[DT])
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def axis_step(vel, new_vel, fp, tally):
+    """Per-axis extremes of the step ``vel -> new_vel``: largest ``|v_xy|``, ``v_z``,
+    ``-v_z``, ``|dv_xy| / dt``, ``dv_z / dt`` and ``-dv_z / dt`` (``audit.axis_step``, in its
+    order of operations: the largest over the UAVs, floored at 0, then over ``dt``)."""
+    extremes = tally.extremes
+    h = 0.0
+    up, down = -math.inf, math.inf
+    dh = 0.0
+    dup, ddown = -math.inf, math.inf
+    for i in range(vel.shape[0]):
+        vx, vy, vz = new_vel[i, 0], new_vel[i, 1], new_vel[i, 2]
+        dx, dy, dz = vx - vel[i, 0], vy - vel[i, 1], vz - vel[i, 2]
+        h = max(h, math.sqrt(vx * vx + vy * vy))
+        up, down = max(up, vz), min(down, vz)
+        dh = max(dh, math.sqrt(dx * dx + dy * dy))
+        dup, ddown = max(dup, dz), min(ddown, dz)
+    dt = fp[DT]
+    extremes[SPEED_XY] = max(extremes[SPEED_XY], h)
+    extremes[CLIMB] = max(extremes[CLIMB], max(up, 0.0))
+    extremes[DESCENT] = max(extremes[DESCENT], max(-down, 0.0))
+    extremes[ACCEL_XY] = max(extremes[ACCEL_XY], dh / dt)
+    extremes[ACCEL_UP] = max(extremes[ACCEL_UP], max(dup, 0.0) / dt)
+    extremes[ACCEL_DOWN] = max(extremes[ACCEL_DOWN], max(-ddown, 0.0) / dt)
