@@ -35,6 +35,10 @@ TRAJECTORY_KEYS = ("positions", "dt", "slot", "hover_step", "status", "v_max", "
                    "vehicle_isotropic")
 
 
+#: ``--trials`` without a value (a mission takes none)
+TRIALS_DEFAULT = 50
+
+
 def save_trajectory(result, path):
     """Write the recorded trajectory of ``result`` (run with ``record=True``) to ``path``
     (``.npz``, atomically): the arrays of :data:`TRAJECTORY_KEYS`. ``positions[k]`` is the
@@ -147,7 +151,9 @@ def _parser() -> Parser:
                     "metric over the trials.")
     p.add_argument("--n", type=positive_int, default=None,
                    help="UAVs per trial (default 15, or the plan's)")
-    p.add_argument("--trials", type=positive_int, default=50, help="independent trials")
+    p.add_argument("--trials", type=positive_int, default=None,
+                   help="independent trials (default 50; not with a mission, which is flown "
+                        "once)")
     p.add_argument("--seed", type=nonnegative_int, default=None,
                    help="root seed (default 0, or the plan's)")
     p.add_argument("--algorithm", default=None, choices=_ALGORITHMS,
@@ -251,6 +257,8 @@ def _main(args) -> int:
 
         if is_mission_file(args.plan):
             return _fly_mission(args)
+    if args.trials is None:
+        args.trials = TRIALS_DEFAULT
     scenario, n, seed, slots, algorithm, plan_method = _inputs(args)
     if slots is not None and algorithm is not None and algorithm not in (
             "hybrid", "planned-compact", "planned-hex"):

@@ -13,7 +13,14 @@ timed CSVs hold) and the mission items written, :func:`audit_mission` computes
 - the highest altitude against a ceiling, the least distance between two homes (pads);
 - when the barrier was complete against the threat's arrival;
 - from the items: the lowest takeoff altitude against the least the firmware accepts, the
-  fastest commanded speed against the cap, and that every mission ends landing on its home.
+  fastest commanded speed against the cap, that every mission ends landing on its home and
+  fits in the firmware's mission storage;
+- the waypoint paths flown in step (:func:`waypoint_path_xyz`): every UAV on the straight
+  legs between its waypoints, at each step at the point of its leg nearest its timed
+  reference, straight between steps; every pair of those motions in continuous time against
+  ``d_safe``. That is the waypoint path's own certificate; the path deviation (how far the
+  reference strays from its legs) within half the separation margin is only a sufficient
+  bound for it.
 """
 
 from __future__ import annotations
@@ -24,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["MissionAudit", "audit_mission", "separation_over_time", "audit_rows",
-           "mission_figure"]
+           "mission_figure", "path_deviation", "waypoint_path_xyz", "waypoint_path_separation"]
 
 _REL = 1e-9  # relative slack on limits (floating point)
 #: [m] a takeoff raised by less is the same climb (the geodetic altitude of a point above the
@@ -112,16 +119,41 @@ def path_deviation(mission) -> float:
     return worst
 
 
+def waypoint_path_xyz(mission) -> np.ndarray:
+    """``(K + 1, 3)`` [m]: ``mission``'s UAV flown along its waypoint path in step with its
+    timed reference: at step ``k`` the point of the leg it is on (the straight segment between
+    the corners ``mission.path_steps`` around ``k``) nearest its reference position; at a
+    corner the corner itself, so the motion is continuous and stays on the legs."""
+    p = np.asarray(mission.xyz, dtype=float)
+    out = p.copy()
+    steps = mission.path_steps
+    for a, b in zip(steps[:-1], steps[1:]):
+        seg, pts = p[b] - p[a], p[a:b + 1] - p[a]
+        ll = float(seg @ seg)
+        s = np.clip(pts @ seg / ll, 0.0, 1.0) if ll > 0 else np.zeros(len(pts))
+        out[a:b + 1] = p[a] + s[:, None] * seg
+    return out
+
+
+def waypoint_path_separation(missions) -> np.ndarray:
+    """``(K + 1,)`` least pair distance of every UAV flown along its waypoint path in step
+    (:func:`waypoint_path_xyz`; continuous time, :func:`separation_over_time`)."""
+    return separation_over_time(np.stack([waypoint_path_xyz(m) for m in missions], axis=1))
+
+
 def _item_numbers(missions) -> dict:
     """Takeoff, speed and landing facts of the written items."""
-    from planner.export.mavlink import MAV_CMD_NAV_LAND
+    from planner.export.mavlink import MAV_CMD_NAV_LAND, mission_item_limit
 
     speeds = [s for m in missions for s in m.commanded_speeds]
     caps = [m.speed_cap for m in missions]
     lands = all(m.items[-1].command == MAV_CMD_NAV_LAND
                 and m.items[-1].params[4:6] == m.home[:2] for m in missions)
     low = min(m.takeoff_altitude for m in missions)
-    return {"takeoff_min_m": low,
+    rows = max(len(m.items) + 1 for m in missions)  # row 0 (home) and the items
+    limit = mission_item_limit(missions[0].firmware)
+    return {"mission_items_max": rows, "mission_items_limit": limit,
+            "mission_items_ok": rows <= limit, "takeoff_min_m": low,
             "takeoffs_raised": sum(m.takeoff_raised > _RAISE_M for m in missions),
             "takeoff_raised_max_m": max(m.takeoff_raised for m in missions),
             "commanded_speed_max_mps": max(speeds) if speeds else 0.0,
@@ -134,9 +166,10 @@ def _item_numbers(missions) -> dict:
 
 
 def audit_mission(timeline, missions, *, ceiling: float | None = None,
-                  separation=None) -> MissionAudit:
+                  separation=None, path_separation=None) -> MissionAudit:
     """:class:`MissionAudit` of ``timeline`` and the ``missions`` made from it
-    (``separation``: :func:`separation_over_time` of it, if already computed)."""
+    (``separation``: :func:`separation_over_time` of it, ``path_separation``:
+    :func:`waypoint_path_separation` of the missions, if already computed)."""
     from planner.export.mavlink import min_takeoff_altitude
 
     prof, dt, xyz = timeline.profile, timeline.dt, timeline.xyz
@@ -172,8 +205,12 @@ def audit_mission(timeline, missions, *, ceiling: float | None = None,
                  "mission_s": float(t[-1]), "source": timeline.source})
     nums.update(_item_numbers(missions))
     margin = (nums["min_separation_m"] - timeline.d_safe) / 2
+    path = waypoint_path_separation(missions) if path_separation is None \
+        else np.asarray(path_separation)
     nums.update({"path_margin_m": margin,
-                 "path_ok": nums["path_deviation_max_m"] <= margin})
+                 "path_bound_holds": nums["path_deviation_max_m"] <= margin,
+                 "path_separation_min_m": float(path.min()),
+                 "path_ok": bool(path.min() >= timeline.d_safe)})
     need = min_takeoff_altitude(prof, missions[0].firmware)
     nums.update({"takeoff_need_m": need,
                  "takeoff_ok": nums["takeoff_min_m"] >= need * (1 - _REL)})
@@ -225,9 +262,16 @@ def audit_rows(audit: MissionAudit) -> list:
               f"{a['speed_cap_mps']:g} ({a['speeds_clipped']} legs clipped) | "
               f"{_ok(a['commanded_speed_ok'] and a['speeds_clipped'] == 0)} |",
               f"| every mission ends landing on its home | | | {_ok(a['lands_on_home_ok'])} |",
+              f"| waypoint paths flown in step: minimum separation, continuous time [m] | "
+              f"{a['path_separation_min_m']:.4f} | >= d_safe {a['d_safe_m']:g} | "
+              f"{_ok(a['path_ok'])} |",
               f"| waypoint path: farthest reference point from it [m] | "
-              f"{a['path_deviation_max_m']:.4f} | <= (min separation - d_safe) / 2 = "
-              f"{a['path_margin_m']:.4f} | {_ok(a['path_ok'])} |",
+              f"{a['path_deviation_max_m']:.4f} | (min separation - d_safe) / 2 = "
+              f"{a['path_margin_m']:.4f} would certify it alone | "
+              + ("yes" if a["path_bound_holds"] else "no: the row above decides") + " |",
+              f"| largest mission [rows of a .waypoints] | {a['mission_items_max']} | <= "
+              f"{a['mission_items_limit']} ({a['firmware']} mission storage) | "
+              f"{_ok(a['mission_items_ok'])} |",
               ""]
     speeds = [k for k in ("v_xy_max", "v_up_max", "v_down_max", "a_xy_max", "a_up_max",
                           "a_down_max") if k in audit.phases[0]]
@@ -242,12 +286,15 @@ def audit_rows(audit: MissionAudit) -> list:
     lines += [f"| {p['name']} | {p['t_start_s']:.1f} | {p['t_end_s']:.1f} | "
               f"{f(p['min_separation_m'], '.4f')} | "
               + " | ".join(f"{p[k]:.3f}" for k in speeds) + " |" for p in audit.phases]
-    lines += ["", "Flown in step with the timed reference, straight between the waypoints, "
-              "every UAV stays within the waypoint-path distance above of its reference, so "
-              "a pair loses at most twice that: within the margin, the waypoint paths keep "
-              "d_safe too. An autopilot's own timing (vertical speeds, acceleration, corner "
-              "rounding within its acceptance radius) is not covered: the CSVs carry the "
-              "timing to track."]
+    lines += ["", "Waypoint paths flown in step: every UAV on the straight legs between its "
+              "waypoints, at each step of the timed reference at the point of its leg nearest "
+              "its reference, straight between steps; the least distance of every pair of "
+              "those motions in continuous time is the row \"waypoint paths flown in step\", "
+              "checked against d_safe directly. (Each UAV is within the farthest-point "
+              "distance of its reference, so a pair loses at most twice it: within half the "
+              "margin that bound alone would do.) An autopilot's own timing (vertical "
+              "speeds, acceleration, corner rounding within its acceptance radius) is not "
+              "covered: the CSVs carry the timing to track."]
     if not a["ground"]:
         lines += ["", "Mid-air starts: each home is the ground point below its start. The "
                   "climbs from the homes to the starts (the takeoff items) and the descents "

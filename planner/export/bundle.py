@@ -37,6 +37,9 @@ MANIFEST = "export.json"
 #: waypoint paths in step loses at most twice it), between these bounds
 PATH_TOLERANCE_M = 0.25
 PATH_TOLERANCE_MIN_M = 0.01
+#: [m] where the waypoint paths flown in step come closer than d_safe at the tolerance above,
+#: it is halved down to this while the largest mission still fits in the firmware's storage
+PATH_TOLERANCE_FLOOR_M = 0.001
 EXPORT_FORMAT = "swarmbarrier-export/1"
 
 
@@ -151,13 +154,37 @@ def export_mission(result, origin, directory, *, waypoint_interval_s: float = 1.
                          ceiling=ceiling, extra={"mission": result.to_dict()})
 
 
+def _path_missions(timeline, origin, settings: dict, sep) -> tuple:
+    """``(missions, path_tolerance_m, path_separation)``: the missions of ``timeline`` at the
+    path tolerance the separation margin gives (:data:`PATH_TOLERANCE_M`), and, while their
+    waypoint paths flown in step (:func:`planner.export.audit.waypoint_path_separation`)
+    come closer than ``d_safe`` although the timeline does not, at half the tolerance, down
+    to :data:`PATH_TOLERANCE_FLOOR_M`, as long as the largest mission still fits in the
+    firmware's mission storage (:func:`planner.export.mavlink.mission_item_limit`)."""
+    from planner.export.audit import waypoint_path_separation
+    from planner.export.mavlink import mission_item_limit
+    from planner.export.mission import uav_missions
+
+    d_safe = timeline.d_safe
+    margin = (float(sep.min()) - d_safe) / 2
+    tol = min(PATH_TOLERANCE_M, max(PATH_TOLERANCE_MIN_M, 0.9 * margin))
+    missions = uav_missions(timeline, origin, path_tolerance_m=tol, **settings)
+    path = waypoint_path_separation(missions)
+    limit = mission_item_limit(settings["firmware"])
+    while sep.min() >= d_safe > path.min() and tol / 2 >= PATH_TOLERANCE_FLOOR_M:
+        finer = uav_missions(timeline, origin, path_tolerance_m=tol / 2, **settings)
+        if max(len(m.items) + 1 for m in finer) > limit:
+            break
+        tol, missions, path = tol / 2, finer, waypoint_path_separation(finer)
+    return missions, tol, path
+
+
 def _write_export(folder: Path, timeline, val, origin, *, label: str, seed: int, slot_xyz,
                   settings: dict, ceiling, extra: dict) -> dict:
     """Missions from ``timeline``, checked (:func:`planner.export.audit.audit_mission`), then
     every file, the manifest last."""
     from planner.export.audit import audit_mission, audit_rows, separation_over_time
     from planner.export.formats import plan_document, reference_csv, waypoints_text
-    from planner.export.mission import uav_missions
     from planner.export.report import plot_mission, plot_validation, report_markdown
     from planner.io import write_json, write_text
 
@@ -167,10 +194,9 @@ def _write_export(folder: Path, timeline, val, origin, *, label: str, seed: int,
         checks.positive("ceiling", ceiling)
     previous = _previous_files(folder) if folder.is_dir() else None
     sep = separation_over_time(timeline.xyz)
-    margin = (float(sep.min()) - timeline.d_safe) / 2
-    tol = min(PATH_TOLERANCE_M, max(PATH_TOLERANCE_MIN_M, 0.9 * margin))
-    missions = uav_missions(timeline, origin, path_tolerance_m=tol, **settings)
-    audit = audit_mission(timeline, missions, ceiling=ceiling, separation=sep)
+    missions, tol, path_sep = _path_missions(timeline, origin, settings, sep)
+    audit = audit_mission(timeline, missions, ceiling=ceiling, separation=sep,
+                          path_separation=path_sep)
     width = max(2, len(str(timeline.n - 1)))
     files = []
     folder.mkdir(parents=True, exist_ok=True)

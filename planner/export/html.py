@@ -16,6 +16,11 @@ opens on the barrier; zoom out to see the whole track. A run that stopped early 
 every UAV hovered is held (the UAVs hover) until the threat arrives, so the last frame
 shows the barrier the threat meets; the page opens on that frame, and play runs the flight
 from the start. Frames are subsampled to at most ``max_frames``.
+
+A ground mission (``phases``: its flown phases, :func:`planner.mission.commands.
+write_mission_html`) labels and colours every UAV by the mission phase of the frame
+(takeoff, transit, hold, return, landing) instead of its executor status, so the return
+and the landing are not shown as hovering on the slots.
 """
 
 from __future__ import annotations
@@ -24,9 +29,20 @@ import numpy as np
 
 __all__ = ["run_figure", "write_html", "STATUS_COLOURS"]
 
-#: Marker colour of each status name
+#: Marker colour of each status name (and of each mission phase)
 STATUS_COLOURS = {"assembling": "orange", "queued": "orange", "flying to slot": "goldenrod",
-                  "hovering": "green", "holding": "red"}
+                  "hovering": "green", "holding": "red", "takeoff": "darkorange",
+                  "transit": "goldenrod", "hold": "green", "return": "royalblue",
+                  "landing": "purple"}
+
+
+def _phase_at(phases, k: int) -> str:
+    """The mission phase of step ``k``: the one whose steps ``start <= k < end`` hold it
+    (the last phase from its start on)."""
+    for name, start, end in phases:
+        if start <= k < end:
+            return name
+    return phases[-1][0] if k >= phases[-1][1] else phases[0][0]
 
 
 def _status_at(result, trial: int, k: int) -> list:
@@ -63,8 +79,10 @@ def _disks(centres: np.ndarray, u: np.ndarray, v: np.ndarray, radius: float, sid
     return np.concatenate(verts), np.asarray(tri)
 
 
-def run_figure(result, *, trial: int = 0, title: str | None = None, max_frames: int = 120):
-    """The plotly figure of ``trial`` of ``result`` (a run with ``record=True``)."""
+def run_figure(result, *, trial: int = 0, title: str | None = None, max_frames: int = 120,
+               phases=None):
+    """The plotly figure of ``trial`` of ``result`` (a run with ``record=True``);
+    ``phases``: ``(name, start_step, end_step)`` of a mission's phases (module docstring)."""
     import plotly.graph_objects as go
 
     from planner.model import checks
@@ -74,6 +92,7 @@ def run_figure(result, *, trial: int = 0, title: str | None = None, max_frames: 
     if not 0 <= int(trial) < result.batch:
         raise ValueError(f"trial must be in [0, {result.batch - 1}], got {trial}")
     max_frames = checks.count("max_frames", max_frames)
+    phases = _checked_phases(phases)
     sc = result.scenario
     tr = result.trajectory[:, trial]  # (steps + 1, n, 3)
     n, steps = result.n, len(tr) - 1
@@ -87,7 +106,7 @@ def run_figure(result, *, trial: int = 0, title: str | None = None, max_frames: 
     ok = np.all(np.isfinite(slots), axis=1)
 
     def moving(k):  # the animated traces at step k: the UAVs and the threat
-        return [_uav_trace(result, trial, k, speed), _threat_trace(sc, k)]
+        return [_uav_trace(result, trial, k, speed, phases), _threat_trace(sc, k)]
 
     traces, track = _static_traces(sc, tr, slots[ok])
     animated = [len(traces), len(traces) + 1]
@@ -110,9 +129,21 @@ def _threat_at(sc, t: float) -> np.ndarray:
         sc.normal
 
 
-def _uav_trace(result, trial: int, k: int, speed: np.ndarray):
+def _checked_phases(phases):
+    """``phases`` as a tuple of ``(name, start, end)`` with known names, or ``None``."""
+    if phases is None:
+        return None
+    out = tuple((str(name), int(a), int(b)) for name, a, b in phases)
+    unknown = [name for name, _, _ in out if name not in STATUS_COLOURS]
+    if not out or unknown:
+        raise ValueError(f"phases must be (name, start_step, end_step) of the mission "
+                         f"phases, got {unknown or 'none'}")
+    return out
+
+
+def _uav_trace(result, trial: int, k: int, speed: np.ndarray, phases=None):
     """The UAVs of ``trial`` at step ``k`` (held at the last step after it), coloured by
-    status, with their hover text."""
+    status (by mission phase with ``phases``), with their hover text."""
     import plotly.graph_objects as go
 
     sc = result.scenario
@@ -120,13 +151,15 @@ def _uav_trace(result, trial: int, k: int, speed: np.ndarray):
     steps = len(tr) - 1
     slots = result.slot[trial]
     kk = min(k, steps)
-    status = _status_at(result, trial, k)
+    status = _status_at(result, trial, k) if phases is None else \
+        [_phase_at(phases, k)] * result.n
+    label = "status" if phases is None else "phase"
     text = []
     for i in range(result.n):
         slot = slots[i]
         where = (f"({slot[0]:.1f}, {slot[1]:.1f}, {slot[2]:.1f}) m"
                  if np.all(np.isfinite(slot)) and status[i] != "assembling" else "none yet")
-        text.append(f"UAV {i}<br>status: {status[i]}<br>slot: {where}<br>"
+        text.append(f"UAV {i}<br>{label}: {status[i]}<br>slot: {where}<br>"
                     f"speed: {speed[kk, i] if k <= steps else 0.0:.2f} m/s<br>"
                     f"t = {k * sc.dt:.1f} s")
     p = tr[kk]
@@ -229,13 +262,13 @@ def _controls(frames) -> dict:
 
 
 def write_html(result, path, *, trial: int = 0, title: str | None = None,
-               max_frames: int = 120):
+               max_frames: int = 120, phases=None):
     """Write the page of :func:`run_figure` to ``path`` (atomically, self-contained)."""
     from pathlib import Path
 
     from planner.io import atomic_write
 
-    fig = run_figure(result, trial=trial, title=title, max_frames=max_frames)
+    fig = run_figure(result, trial=trial, title=title, max_frames=max_frames, phases=phases)
 
     def write(tmp):
         fig.write_html(tmp, include_plotlyjs=True, full_html=True, auto_play=False,

@@ -16,7 +16,8 @@ __all__ = ["MissionItem", "FIRMWARES", "ALTITUDE_FRAMES", "AUTOPILOT", "ITEM_FRA
            "MAV_CMD_NAV_TAKEOFF", "MAV_CMD_NAV_DELAY", "MAV_CMD_DO_CHANGE_SPEED",
            "MAV_CMD_DO_SET_HOME", "MAV_FRAME_GLOBAL", "MAV_FRAME_MISSION",
            "MAV_FRAME_GLOBAL_RELATIVE_ALT", "MAV_AUTOPILOT_PX4", "MAV_AUTOPILOT_ARDUPILOTMEGA",
-           "MAV_TYPE_QUADROTOR", "PX4_XY_VEL_MAX", "ARDUPILOT_WPNAV_SPEED_MAX"]
+           "MAV_TYPE_QUADROTOR", "PX4_XY_VEL_MAX", "ARDUPILOT_WPNAV_SPEED_MAX",
+           "MISSION_ITEMS_MAX", "mission_item_limit"]
 
 MAV_CMD_NAV_WAYPOINT = 16
 MAV_CMD_NAV_LOITER_UNLIM = 17
@@ -51,6 +52,13 @@ PX4_XY_VEL_MAX = 12.0
 #: [m/s] the top of ArduPilot's ``WPNAV_SPEED`` range (20 .. 2000 cm/s)
 ARDUPILOT_WPNAV_SPEED_MAX = 20.0
 _FIRMWARE_CAP = {"px4": PX4_XY_VEL_MAX, "ardupilot": ARDUPILOT_WPNAV_SPEED_MAX}
+#: mission items one vehicle stores (docs/flight-stack.md, "How many items a mission holds"):
+#: PX4 on a flight controller ``NUM_MISSIONS_SUPPORTED`` (500, src/modules/navigator/
+#: navigation.h; an upload of more is refused with ``MAV_MISSION_NO_SPACE``), ArduPilot Copter
+#: on a board with 16 KB of storage ``AP_Mission::num_commands_max`` (650 items of 15 bytes,
+#: the home item 0 included; more only with ``BRD_SD_MISSION`` on a microSD card). Counted
+#: against every row of a ``.waypoints`` file, row 0 included.
+MISSION_ITEMS_MAX = {"px4": 500, "ardupilot": 650}
 
 
 @dataclass(frozen=True)
@@ -83,6 +91,11 @@ def speed_cap(profile, firmware: str) -> float:
     """[m/s] the highest horizontal speed a ``DO_CHANGE_SPEED`` may command: the profile's
     ``v_xy`` and never above the firmware's own limit (:data:`PX4_XY_VEL_MAX`)."""
     return min(float(profile.v_xy), _FIRMWARE_CAP[checked_firmware(firmware)])
+
+
+def mission_item_limit(firmware: str) -> int:
+    """The most mission items ``firmware`` stores (:data:`MISSION_ITEMS_MAX`)."""
+    return MISSION_ITEMS_MAX[checked_firmware(firmware)]
 
 
 def min_takeoff_altitude(profile, firmware: str) -> float:

@@ -92,12 +92,13 @@ def is_mission_file(path) -> bool:
 
 def write_mission_html(result, path, title: str):
     """The interactive page of a flown mission (:mod:`planner.export.html`): the whole
-    flight, pads to pads."""
+    flight, pads to pads, every UAV labelled by the mission phase."""
     from planner.export.html import write_html
 
     phases = ", ".join(f"{p.name} {p.start_s:.0f}-{p.end_s:.0f} s" for p in result.phases)
     return write_html(result.run_result(), path, title=f"{title} ({phases})",
-                      max_frames=240)
+                      max_frames=240, phases=[(p.name, p.start_step, p.end_step)
+                                              for p in result.phases])
 
 
 def simulate_mission(args):
@@ -108,6 +109,11 @@ def simulate_mission(args):
     from planner.mission.fly import fly_mission
     from planner.mission.mission import Mission
 
+    if getattr(args, "trials", None) is not None:
+        raise UsageError(f"--trials {args.trials}: --plan {args.plan} is a mission, flown "
+                         "once as saved: it has no random draw of its own (its only draws, "
+                         "the tie-breaks, come from the plan's seed), so every trial would "
+                         "be the same flight")
     for option in ("lose", "horizon", "algorithm", "n", "seed", "scenario", "vehicle"):
         if getattr(args, option, None) is not None:
             raise UsageError(f"--plan {args.plan} is a mission: it is flown as saved (no "
