@@ -22,7 +22,8 @@ from typing import Callable
 
 __all__ = ["UsageError", "Parser", "HelpFormatter", "run_main", "positive_int", "nonnegative_int",
            "positive_float", "nonnegative_float", "add_scenario_option", "add_force_option",
-           "add_vehicle_option", "vehicle_arg", "scenario_from", "output_path", "emit"]
+           "add_vehicle_option", "vehicle_arg", "scenario_from", "with_margin", "output_path",
+           "emit"]
 
 
 class UsageError(Exception):
@@ -174,6 +175,13 @@ def add_vehicle_option(parser: argparse.ArgumentParser) -> None:
              "autopilots' stock parameters, docs/model.md §3.6) or a TOML file with a [vehicle] "
              "table; it goes into the scenario (and so into saved plans and results). "
              "Default: the scenario's, the paper's point mass of v_max, a_max")
+    parser.add_argument(
+        "--tracking-margin", metavar="E", type=nonnegative_float, default=None,
+        help="[m] the tracking margin of the certificate: the simulated flight (the real "
+             "vehicles' reference) keeps d_safe + 2E between UAVs and ground_clearance + E "
+             "above the ground, so vehicles that stay within E of their reference keep "
+             "d_safe (docs/model.md §3.7). Default: the scenario's, else the vehicle "
+             "profile's (0 for the point mass)")
 
 
 def vehicle_arg(text: str):
@@ -203,6 +211,7 @@ def scenario_from(args: argparse.Namespace, **overrides):
             sc = sc.replace(vehicle=args.vehicle)
         except ValueError as exc:
             raise UsageError(f"--vehicle: {exc}") from None
+    sc = with_margin(sc, getattr(args, "tracking_margin", None))
     changes = {k: v for k, v in overrides.items() if v is not None}
     if not changes:
         return sc
@@ -211,6 +220,17 @@ def scenario_from(args: argparse.Namespace, **overrides):
     except ValueError as exc:
         options = ", ".join(f"--{k.replace('_', '-')}" for k in changes)
         raise UsageError(f"{options}: {exc}") from None
+
+
+def with_margin(sc, margin):
+    """``sc`` with ``--tracking-margin`` ``margin`` (``None``: as it is); one
+    :class:`UsageError` line naming the option if the scenario cannot keep it."""
+    if margin is None:
+        return sc
+    try:
+        return sc.replace(tracking_margin=margin)
+    except ValueError as exc:
+        raise UsageError(f"--tracking-margin: {exc}") from None
 
 
 #: File suffixes a figure option takes (matplotlib picks the format by it).

@@ -374,7 +374,7 @@ def _fly_legs(scenario, m: int, rngs, pos: np.ndarray, goals: np.ndarray,
         reference = straight_line_reference(scenario, starts, waypoints)
         leg = run(scenario, m, rngs, law=TrackingLaw(), starts=starts, slots=waypoints,
                   reference=reference, horizon_s=LEG_HORIZON_S, record=record,
-                  slot_separation=scenario.safe_distance)
+                  slot_separation=scenario.separation)
         legs.append(leg)
         pos = leg.final_pos
     return tuple(legs)

@@ -85,7 +85,7 @@ def start_audit(pos: np.ndarray, scenario: Scenario) -> KinematicTally:
     z = pos[..., 2]
     return KinematicTally(
         max_speed=np.zeros(batch), max_accel=np.zeros(batch), min_altitude=z.min(axis=1),
-        ground_contacts=np.sum(z < scenario.ground_clearance, axis=1),
+        ground_contacts=np.sum(z < scenario.clearance, axis=1),
         axes=None if scenario.vehicle is None else AxisTally(*np.zeros((len(AXES), batch))))
 
 
@@ -95,7 +95,7 @@ def audit_step(tally: KinematicTally, p0: np.ndarray, p1: np.ndarray, v0: np.nda
     speed = np.linalg.norm(v1, axis=-1).max(axis=1)
     accel = np.linalg.norm(v1 - v0, axis=-1).max(axis=1) / scenario.dt
     z0, z1 = p0[..., 2], p1[..., 2]
-    low = scenario.ground_clearance
+    low = scenario.clearance
     onset = (np.minimum(z0, z1) < low) & (z0 >= low)
     return KinematicTally(
         max_speed=np.maximum(tally.max_speed, speed),

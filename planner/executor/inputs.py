@@ -42,9 +42,9 @@ def checked_inputs(scenario, n, rngs, *, slots, grid, record, stop_when_settled,
             raise ValueError(f"slots must have shape ({len(rngs)}, {n}, 3) (one slot per UAV "
                              f"of each of the {len(rngs)} trials), got {arr.shape}")
         per_trial = arr.reshape(-1, n, 3)
-        if np.any(per_trial[..., 2] < scenario.ground_clearance):
-            raise ValueError(f"slots: a slot lies below ground_clearance "
-                             f"({scenario.ground_clearance} m; lowest z "
+        if np.any(per_trial[..., 2] < scenario.clearance):
+            raise ValueError(f"slots: a slot lies below ground_clearance{_plus_e(scenario)} "
+                             f"({scenario.clearance} m; lowest z "
                              f"{float(per_trial[..., 2].min()):.6g} m)")
         sep = 2 * scenario.safety_radius if slot_separation is None else checks.positive(
             "slot_separation", slot_separation)
@@ -67,11 +67,16 @@ def start_positions(scenario: Scenario, n: int, rngs, starts) -> np.ndarray:
         raise ValueError(f"starts must have shape ({batch}, {n}, 3) (one start per UAV of "
                          f"each of the {batch} trials), got {pos.shape}")
     pos = pos.reshape(batch, n, 3).copy()
-    if np.any(pos[..., 2] < scenario.ground_clearance):
-        raise ValueError(f"starts: a UAV starts below ground_clearance "
-                         f"({scenario.ground_clearance} m; lowest z "
+    if np.any(pos[..., 2] < scenario.clearance):
+        raise ValueError(f"starts: a UAV starts below ground_clearance{_plus_e(scenario)} "
+                         f"({scenario.clearance} m; lowest z "
                          f"{float(pos[..., 2].min()):.6g} m)")
     return pos
+
+
+def _plus_e(scenario: Scenario) -> str:
+    """`` + tracking_margin`` in a message when the scenario has one."""
+    return " + tracking_margin" if scenario.effective_margin > 0 else ""
 
 
 def start_velocities(state: SwarmState, velocities, scenario: Scenario) -> SwarmState:

@@ -183,7 +183,7 @@ def _reach(speed, prof: VehicleProfile, dt: float):
 
 def _clears_ground(pos: np.ndarray, u: np.ndarray, sc: Scenario) -> np.ndarray:
     """``(batch, n)`` bool: the corridors ``pos -> pos + u`` stay at or above the clearance."""
-    return pos[..., 2] + np.minimum(u[..., 2], 0.0) >= sc.ground_clearance
+    return pos[..., 2] + np.minimum(u[..., 2], 0.0) >= sc.clearance
 
 
 def limit_velocity(pos: np.ndarray, vel: np.ndarray, v_star: np.ndarray, hovering: np.ndarray,
@@ -230,7 +230,7 @@ def limit_velocity(pos: np.ndarray, vel: np.ndarray, v_star: np.ndarray, hoverin
     braked = np.zeros(pos.shape[0], dtype=np.int64)
     if filtered and pos.shape[1] > 1:
         w = _corridor(vel, braking_length(speed, brake=b_vel, dt=dt))
-        need = sc.safe_distance + FILTER_MARGIN_M
+        need = sc.separation + FILTER_MARGIN_M
         pairs = _near_pairs(pos, speed, sc, need, distance, hood)
         bad, hits = _conflicts(pos, u, w, u, need, pairs)
         first = ~bad
@@ -263,14 +263,14 @@ def _near_pairs(pos, speed, sc, need, distance, hood=None):
         # (hovering: c = f = 0 whatever their conflicts, and a pair's conflict for the
         # other UAV is its own row)
         b, i, j, d = hood.directed_pairs_with_distance(2.0 * reach.max(axis=1) + need)
-        keep = (d < reach[b, i] + reach[b, j] + need) & (d >= sc.safe_distance)
+        keep = (d < reach[b, i] + reach[b, j] + need) & (d >= sc.separation)
         return b[keep], i[keep], j[keep]
     if distance is None:
         from planner.executor.fields import pair_distance
 
         distance = pair_distance(pos)
     near = distance < reach[:, :, None] + reach[:, None, :] + need
-    near &= distance >= sc.safe_distance  # also drops i == j
+    near &= distance >= sc.separation  # also drops i == j
     return np.nonzero(near)
 
 
@@ -280,7 +280,7 @@ def filter_cutoff(scenario: Scenario) -> float:
     (the radius of the sparse path's near pairs)."""
     prof = scenario.profile
     return float(2.0 * _sweep(prof.speed_bound, brake_floor(prof), scenario.dt)
-                 + scenario.safe_distance + FILTER_MARGIN_M)
+                 + scenario.separation + FILTER_MARGIN_M)
 
 
 def segment_distance_pairs(p, u, q, w) -> np.ndarray:

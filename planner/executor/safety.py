@@ -180,7 +180,7 @@ def start_tally(pos: np.ndarray, scenario: Scenario) -> SafetyTally:
     d0 = dist[:, iu[0], iu[1]]
     return SafetyTally(
         distance=dist,
-        violations=np.sum(d0 < scenario.safe_distance, axis=1),
+        violations=np.sum(d0 < scenario.separation, axis=1),
         collisions=np.sum(d0 < scenario.collide_distance, axis=1),
         min_pair=d0.min(axis=1) if n > 1 else np.full(batch, np.inf))
 
@@ -197,8 +197,8 @@ def tally_step(tally: SafetyTally, p0: np.ndarray, p1: np.ndarray,
     start_d = tally.distance[:, iu[0], iu[1]]
     return SafetyTally(
         distance=dist_new,
-        violations=tally.violations + np.sum((seg < scenario.safe_distance)
-                                             & (start_d >= scenario.safe_distance), axis=1),
+        violations=tally.violations + np.sum((seg < scenario.separation)
+                                             & (start_d >= scenario.separation), axis=1),
         collisions=tally.collisions + np.sum((seg < scenario.collide_distance)
                                              & (start_d >= scenario.collide_distance), axis=1),
         min_pair=np.minimum(tally.min_pair, seg.min(axis=1)))
@@ -211,7 +211,7 @@ def start_tally_sparse(pos: np.ndarray, scenario: Scenario, hood) -> SafetyTally
     batch, n = pos.shape[:2]
     return SafetyTally(
         distance=None,
-        violations=_count_closer(pos, hood, scenario.safe_distance),
+        violations=_count_closer(pos, hood, scenario.separation),
         collisions=_count_closer(pos, hood, scenario.collide_distance),
         min_pair=hood.nearest_distance().min(axis=1) if n > 1 else np.full(batch, np.inf))
 
@@ -237,7 +237,7 @@ def tally_step_sparse(tally: SafetyTally, p0: np.ndarray, p1: np.ndarray,
         return tally
     sc = scenario
     step = np.linalg.norm(p1 - p0, axis=-1).max(axis=1)
-    reach = np.maximum(np.maximum(sc.safe_distance, sc.collide_distance), tally.min_pair)
+    reach = np.maximum(np.maximum(sc.separation, sc.collide_distance), tally.min_pair)
     b, i, j = hood.unique_pairs(reach + 2.0 * step)
     r0 = p0[b, i] - p0[b, j]
     dr = (p1[b, i] - p1[b, j]) - r0
@@ -256,7 +256,7 @@ def tally_step_sparse(tally: SafetyTally, p0: np.ndarray, p1: np.ndarray,
     low = np.full(batch, np.inf)
     np.minimum.at(low, b, seg)
     return SafetyTally(distance=None,
-                       violations=tally.violations + onsets(sc.safe_distance),
+                       violations=tally.violations + onsets(sc.separation),
                        collisions=tally.collisions + onsets(sc.collide_distance),
                        min_pair=np.minimum(tally.min_pair, low))
 
@@ -266,7 +266,7 @@ def tally_cutoff(scenario: Scenario) -> float:
     within ``max(d_safe, d_collide)``: that plus twice a step at the profile's
     ``speed_bound`` (``v_max`` for the point mass)."""
     sc = scenario
-    return float(max(sc.safe_distance, sc.collide_distance)
+    return float(max(sc.separation, sc.collide_distance)
                  + 2.0 * sc.profile.speed_bound * sc.dt)
 
 

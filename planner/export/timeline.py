@@ -45,7 +45,8 @@ class Timeline:
     t_arrive : float, s — when the threat reaches the intercept plane (mission clock)
     barrier_s : float, s — when the last UAV reached its slot (NaN: one never did)
     ground : bool — the positions start and end on the homes (a ground-to-ground mission)
-    d_safe : float, m — the separation the flight is certified to keep
+    d_safe : float, m — the separation the flight is certified to keep (``d_safe + 2E``
+        with a tracking margin ``E``, :mod:`planner.model.margin`)
     profile : planner.model.vehicle.VehicleProfile — the limits it flew under
     source : str — what the positions are, for the report
     """
@@ -107,7 +108,7 @@ def plan_timeline(plan, result, *, hold_s: float = 0.0) -> Timeline:
               ("return", k_back + (k_out - k_on), len(xyz) - 1))
     homes = np.column_stack([plan.starts[:, :2], np.zeros(plan.n)])
     return Timeline(sc.dt, xyz, homes, plan.assignment, phases, sc.t_arrive,
-                    k_on * sc.dt if reached else math.nan, False, sc.safe_distance,
+                    k_on * sc.dt if reached else math.nan, False, sc.separation,
                     sc.profile, "executor flight of trial 0 (outbound), hold, the outbound "
                     "flight run backwards (return); mid-air starts")
 
@@ -126,6 +127,6 @@ def mission_timeline(result) -> Timeline:
     phases = tuple((p.name, int(p.start_step), int(p.end_step)) for p in result.phases)
     barrier = float(result.barrier_s) if math.isfinite(result.barrier_s) else math.nan
     return Timeline(sc.dt, np.asarray(result.trajectory, dtype=float), m.pads, m.assignment,
-                    phases, float(result.t_arrive_s), barrier, True, sc.safe_distance,
+                    phases, float(result.t_arrive_s), barrier, True, sc.separation,
                     sc.profile, f"executor flight of every phase (pads {m.launch}, "
                     f"layered takeoff from {m.takeoff_altitude_m:g} m)")

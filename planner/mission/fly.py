@@ -28,7 +28,7 @@ import numpy as np
 from planner.mission.mission import PHASES, Mission
 from planner.mission.result import MissionResult, PhaseReport, axis_audit, limit_excess
 
-__all__ = ["fly_mission", "mission_law", "SETTLE_MARGIN_S", "MAX_RETRIES"]
+__all__ = ["fly_mission", "mission_law", "phase_scenario", "SETTLE_MARGIN_S", "MAX_RETRIES"]
 
 #: [s] a moving run may last this long past its reference before it is flown again
 SETTLE_MARGIN_S = 15.0
@@ -45,14 +45,16 @@ def mission_law(mission: Mission):
                                            mission.pad_spacing_m))
 
 
-def _fly_phase(mission: Mission, pos, vel, goals, *, hold_steps: int | None, law, rng):
+def _fly_phase(mission: Mission, pos, vel, goals, *, hold_steps: int | None, law, rng,
+               sc=None):
     """One phase from ``pos`` (velocities ``vel``, ``None``: at rest) to ``goals``: a hold
     of ``hold_steps`` steps, or (``None``) a move that stops once every UAV is at rest on its
-    goal, at most :data:`SETTLE_MARGIN_S` after its reference ends."""
+    goal, at most :data:`SETTLE_MARGIN_S` after its reference ends; flown under ``sc``
+    (default the mission's scenario; :func:`phase_scenario`)."""
     from planner.executor.engine import run
     from planner.executor.reference import straight_line_reference
 
-    sc = mission.scenario
+    sc = mission.scenario if sc is None else sc
     ref = straight_line_reference(sc, pos, goals)
     steps = hold_steps
     if steps is None:
@@ -60,7 +62,7 @@ def _fly_phase(mission: Mission, pos, vel, goals, *, hold_steps: int | None, law
     moving = vel is not None and np.any(vel)
     return run(sc, mission.n, [rng], law=law, starts=pos[None], slots=goals[None],
                reference=ref, record=True, horizon_s=steps * sc.dt,
-               stop_when_settled=hold_steps is None, slot_separation=sc.safe_distance,
+               stop_when_settled=hold_steps is None, slot_separation=sc.separation,
                velocities=vel[None] if moving else None)
 
 
@@ -100,14 +102,25 @@ def _report(name: str, start: int, runs, mission: Mission) -> PhaseReport:
         filtered=all(bool(r.safety) for r in runs), executor_audit=_executor_audit(runs))
 
 
-def _fly_moving(mission: Mission, pos, vel, goals, *, law, rng) -> list:
+def phase_scenario(mission: Mission, name: str):
+    """The scenario phase ``name`` is flown under: the mission's, except that takeoff and
+    landing, which leave and meet the ground on purpose, keep the tracking margin's pair
+    separation but not its ground clearance
+    (:func:`planner.model.margin.pad_contact_scenario`, docs/model.md §3.7)."""
+    from planner.model.margin import pad_contact_scenario
+
+    sc = mission.scenario
+    return pad_contact_scenario(sc) if name in ("takeoff", "landing") else sc
+
+
+def _fly_moving(mission: Mission, pos, vel, goals, *, law, rng, sc=None) -> list:
     """A moving phase: one run, and while UAVs are left short of their goals (the safety
     filter holds a pair that fell out of step with the reference), up to
     :data:`MAX_RETRIES` more from where the last stopped, each on a fresh synchronised
     reference from there (the pair then moves in step again)."""
     runs = []
     for _ in range(1 + MAX_RETRIES):
-        res = _fly_phase(mission, pos, vel, goals, hold_steps=None, law=law, rng=rng)
+        res = _fly_phase(mission, pos, vel, goals, hold_steps=None, law=law, rng=rng, sc=sc)
         runs.append(res)
         if np.all(res.hover_step[0] >= 0):
             break
@@ -142,10 +155,11 @@ def fly_mission(mission: Mission, *, law=None) -> MissionResult:
             reports.append(_still(name, step, pos, mission))
             continue
         if hold is None:
-            runs = _fly_moving(mission, pos, vel, goals, law=law, rng=rngs[k])
+            runs = _fly_moving(mission, pos, vel, goals, law=law, rng=rngs[k],
+                               sc=phase_scenario(mission, name))
         else:
             runs = [_fly_phase(mission, pos, vel, goals, hold_steps=hold, law=law,
-                               rng=rngs[k])]
+                               rng=rngs[k], sc=phase_scenario(mission, name))]
         report = _report(name, step, runs, mission)
         if name == "transit" and report.settled:
             last = runs[-1]

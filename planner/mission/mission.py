@@ -297,8 +297,8 @@ def make_mission(plan: Plan, pads, *, hold_s: float = 0.0, pad_spacing_m: float,
     sc = plan.scenario
     spacing = checks.positive("pad_spacing_m", pad_spacing_m)
     if spacing < least_spacing(sc):
-        raise ValueError(f"pad_spacing_m {spacing:g} m: pads must be more than d_safe = "
-                         f"{sc.safe_distance:g} m apart (planner.mission.pads.least_spacing)")
+        raise ValueError(f"pad_spacing_m {spacing:g} m: pads must be more than d_safe + 2E = "
+                         f"{sc.separation:g} m apart (planner.mission.pads.least_spacing)")
     pads = check_pads(pads, plan.n, spacing)
     if takeoff_altitude_m is None:
         takeoff_altitude_m = max(LOWEST_TAKEOFF_M, sc.profile.min_takeoff_altitude)

@@ -46,11 +46,12 @@ GROUND_TOLERANCE_M = 0.05
 
 
 def least_spacing(scenario) -> float:
-    """[m] The least pad spacing: ``d_safe`` plus twice the safety filter's margin (module
+    """[m] The least pad spacing: ``d_safe + 2E`` (the tracking margin's separation,
+    :mod:`planner.model.margin`) plus twice the safety filter's margin (module
     docstring)."""
     from planner.executor.limiter import FILTER_MARGIN_M
 
-    return scenario.safe_distance + 2 * FILTER_MARGIN_M
+    return scenario.separation + 2 * FILTER_MARGIN_M
 
 
 @dataclass(frozen=True)
@@ -98,8 +99,8 @@ def grid_pads(scenario, n: int, spacing: float = DEFAULT_SPACING_M) -> np.ndarra
     n = checks.count("n", n)
     spacing = checks.positive("--launch grid spacing", spacing)
     if spacing < least_spacing(scenario):
-        raise ValueError(f"--launch grid:{spacing:g}: pads must be more than d_safe = "
-                         f"{scenario.safe_distance:g} m apart to climb side by side (the "
+        raise ValueError(f"--launch grid:{spacing:g}: pads must be more than d_safe + 2E = "
+                         f"{scenario.separation:g} m apart to climb side by side (the "
                          "safety filter keeps them d_safe plus a margin apart)")
     cols = math.ceil(math.sqrt(n))
     rows = math.ceil(n / cols)

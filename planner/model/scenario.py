@@ -26,6 +26,7 @@ from functools import cached_property
 import numpy as np
 
 from planner.model import checks
+from planner.model.margin import TrackingMargin, check_margin, check_scenario, rederived
 from planner.model.vehicle import (VehicleProfile, point_mass, profile_from_dict,
                                    scalar_bounds)
 
@@ -40,7 +41,7 @@ _POSITIVE = ("threat_speed", "intercept_distance", "sensing_radius", "safety_rad
 
 
 @dataclass(frozen=True)
-class Scenario:
+class Scenario(TrackingMargin):
     """One engagement: threat track, intercept plane, swarm limits and thresholds.
 
     Defaults are the paper's experiment (docs/model.md §7) plus the interpretations of docs/model.md §3–§6.
@@ -73,6 +74,7 @@ class Scenario:
     ground_clearance: float = 0.0  # [m] lowest altitude a UAV may fly at; below it is a contact
     start_separation: float | None = None  # [m] least distance of sampled starts; None: d_safe
     vehicle: VehicleProfile | None = None  # limits; None: the point mass of v_max, a_max
+    tracking_margin: float | None = None  # [m] E (docs/model.md §3.7); None: the profile's
 
     def __post_init__(self) -> None:
         for name in _VECTORS:
@@ -84,8 +86,11 @@ class Scenario:
         object.__setattr__(self, "ground_clearance",
                            checks.positive("ground_clearance", self.ground_clearance,
                                            allow_zero=True))
+        if self.tracking_margin is not None:
+            object.__setattr__(self, "tracking_margin",
+                               check_margin("tracking_margin", self.tracking_margin))
         if self.start_separation is None:
-            object.__setattr__(self, "start_separation", self.safe_distance)
+            object.__setattr__(self, "start_separation", self.separation)
         object.__setattr__(self, "start_separation",
                            checks.positive("start_separation", self.start_separation,
                                            allow_zero=True))
@@ -124,6 +129,7 @@ class Scenario:
         if self.collide_distance > self.safe_distance:
             raise ValueError("collide_distance must be <= safe_distance")
         self._check_vehicle()
+        check_scenario(self)
 
     def _check_vehicle(self) -> None:
         """With a vehicle, ``v_max`` and ``a_max`` are its bounds (``scalar_bounds``)."""
@@ -249,9 +255,9 @@ class Scenario:
             1000`` candidates).
         """
         n = checks.count("n", n)
-        sep = self.start_separation
+        sep, (low, high) = self.start_separation, self.start_box()
         if sep == 0.0:
-            return rng.uniform(self.start_low, self.start_high, size=(n, 3))
+            return rng.uniform(low, high, size=(n, 3))
         kept = np.empty((n, 3))
         count, drawn, limit = 0, 0, 50 * n + 1000
         sep2 = sep * sep
@@ -261,7 +267,7 @@ class Scenario:
                     f"start_separation: the start box {self.start_low}..{self.start_high} "
                     f"did not fit {n} starts {sep} m apart ({count} placed in {drawn} "
                     "candidates); enlarge the box or lower start_separation")
-            block = rng.uniform(self.start_low, self.start_high, size=(n, 3))
+            block = rng.uniform(low, high, size=(n, 3))
             drawn += n
             for p in block:
                 if count == 0 or np.min(np.sum((kept[:count] - p) ** 2, axis=1)) >= sep2:
@@ -274,9 +280,7 @@ class Scenario:
     def to_dict(self) -> dict:
         """JSON-ready fields plus the derived geometry (no ``vehicle`` key without one: the
         default scenario's JSON is what it was before vehicle profiles)."""
-        d = asdict(self)
-        if self.vehicle is None:
-            del d["vehicle"]
+        d = _unset_dropped(self, asdict(self))
         d.update(t1=self.t1.tolist(), normal=self.normal.tolist(), u_x=self.u_x.tolist(),
                  u_y=self.u_y.tolist(), t_arrive=self.t_arrive, arrive_steps=self.arrive_steps)
         return d
@@ -284,10 +288,8 @@ class Scenario:
     def fields_dict(self) -> dict:
         """The fields alone (what a scenario file holds), JSON-ready; ``vehicle`` as a nested
         dict, omitted when ``None``."""
-        d = {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
-        if self.vehicle is None:
-            del d["vehicle"]
-        return d
+        return _unset_dropped(self, {k: list(v) if isinstance(v, tuple) else v
+                                     for k, v in asdict(self).items()})
 
     @classmethod
     def from_dict(cls, d: dict, *, source: str = "scenario") -> "Scenario":
@@ -333,10 +335,18 @@ class Scenario:
 
     def replace(self, **changes) -> "Scenario":
         """A copy with ``changes`` (validated like the constructor). A new ``vehicle``
-        derives ``v_max`` and ``a_max`` again unless ``changes`` give them."""
+        derives ``v_max``, ``a_max`` (and a derived ``start_separation``, ``margin.rederived``)
+        again unless ``changes`` give them."""
+        changes = rederived(self, changes)
         if "vehicle" in changes and self.vehicle is not None:
             changes = {"v_max": _DEFAULTS["v_max"], "a_max": _DEFAULTS["a_max"], **changes}
         return dataclasses.replace(self, **changes)
+
+
+def _unset_dropped(sc: Scenario, d: dict) -> dict:
+    """``d`` less ``vehicle`` and ``tracking_margin`` where ``None`` (as before them)."""
+    return {k: v for k, v in d.items()
+            if not (k in ("vehicle", "tracking_margin") and getattr(sc, k) is None)}
 
 
 #: Longest control step [s] the limiter's per-step bounds are meant for.

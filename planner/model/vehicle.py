@@ -13,7 +13,11 @@ Contract used by the limiter, the safety filter, the references and the bounds:
   (then ``v_up == v_down == v_xy`` and ``a_up == a_down == a_xy``);
 - ``jerk`` [m/s^3] or ``None``: the autopilot's jerk limit for references, where it has one;
 - ``min_takeoff_altitude`` [m]: the lowest takeoff altitude above home the autopilot accepts;
-- ``acceptance_radius`` [m]: the autopilot's waypoint acceptance radius.
+- ``acceptance_radius`` [m]: the autopilot's waypoint acceptance radius;
+- ``tracking_margin`` [m]: ``E``, the default bound on how far the real vehicle strays from
+  its reference; the certificate then keeps ``d_safe + 2E`` between references
+  (:mod:`planner.model.margin`, docs/model.md §3.7). 0 for every built-in until a measured
+  value replaces it.
 
 The built-in profiles are :data:`BUILTIN` (the autopilots' documented defaults; docs/model.md
 §3.6 cites every parameter, its value, unit conversion, source file and commit).
@@ -51,6 +55,7 @@ class VehicleProfile:
     min_takeoff_altitude: float = 0.0  # [m] above home
     acceptance_radius: float = 0.1  # [m]
     isotropic: bool = False
+    tracking_margin: float = 0.0  # [m] E, default tracking margin (planner.model.margin)
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
@@ -58,6 +63,9 @@ class VehicleProfile:
         for field in ("v_xy", "v_up", "v_down", "a_xy", "a_up", "a_down", "acceptance_radius"):
             object.__setattr__(self, field, checks.positive(f"vehicle.{field}",
                                                             getattr(self, field)))
+        object.__setattr__(self, "tracking_margin",
+                           checks.positive("vehicle.tracking_margin", self.tracking_margin,
+                                           allow_zero=True))
         object.__setattr__(self, "min_takeoff_altitude",
                            checks.positive("vehicle.min_takeoff_altitude",
                                            self.min_takeoff_altitude, allow_zero=True))
