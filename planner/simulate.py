@@ -17,7 +17,7 @@ import time
 
 from planner.cli import (Parser, UsageError, add_force_option, add_scenario_option,
                          add_vehicle_option, emit, nonnegative_int, output_path, positive_float,
-                         positive_int, run_main, scenario_from)
+                         positive_int, run_main, scenario_from, with_margin)
 
 __all__ = ["main", "simulate", "start_up", "format_table", "save_trajectory",
            "TRAJECTORY_KEYS"]
@@ -215,7 +215,8 @@ def _inputs(args):
     if args.n is not None and args.n != plan.n:
         raise ValueError(f"--n {args.n} does not match the plan's {plan.n} slots")
     seed = plan.seed if args.seed is None else args.seed
-    return (plan.scenario, plan.n, seed, plan.layout.slots_world, args.algorithm,
+    return (with_margin(plan.scenario, args.tracking_margin), plan.n, seed,
+            plan.layout.slots_world, args.algorithm,
             plan.layout.method.value)
 
 

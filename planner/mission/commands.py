@@ -114,10 +114,13 @@ def simulate_mission(args):
                          "once as saved: it has no random draw of its own (its only draws, "
                          "the tie-breaks, come from the plan's seed), so every trial would "
                          "be the same flight")
-    for option in ("lose", "horizon", "algorithm", "n", "seed", "scenario", "vehicle"):
+    for option in ("lose", "horizon", "algorithm", "n", "seed", "scenario", "vehicle",
+                   "tracking_margin"):
         if getattr(args, option, None) is not None:
             raise UsageError(f"--plan {args.plan} is a mission: it is flown as saved (no "
-                             f"--{option})")
+                             f"--{option.replace('_', '-')})" + (
+                                 "; its margin is planned with planner.solve --launch "
+                                 "--tracking-margin" if option == "tracking_margin" else ""))
     try:
         mission = Mission.load(args.plan)
     except ValueError as exc:
