@@ -194,16 +194,18 @@ def _write_flight(args, study) -> None:
 
 
 def _export_settings(args) -> dict:
-    """--firmware, --altitude-frame and --ceiling for the export."""
+    """--firmware, --altitude-frame, --ceiling and --show-scale for the export."""
     return {"firmware": args.firmware or "px4",
-            "altitude_frame": args.altitude_frame or "relative", "ceiling": args.ceiling}
+            "altitude_frame": args.altitude_frame or "relative", "ceiling": args.ceiling,
+            "show_scale": args.show_scale or 1.0}
 
 
 def _export_line(args, method: str, man: dict) -> None:
     c = man["mission_checks"]
     n = man["n"]
     print(f"export ({method}, {man['firmware']}, altitudes {man['altitude_frame']}): "
-          f"{args.export}: {n} .plan, {n} .waypoints, {n} reference CSVs, report.md; "
+          f"{args.export}: {n} .plan, {n} .waypoints, {n} reference CSVs, show.skyc, "
+          f"crazyswarm2/, report.md; "
           f"minimum separation {c['min_separation_m']:.4f} m over {c['mission_s']:.1f} s, "
           f"fastest commanded speed {c['commanded_speed_max_mps']:.2f} m/s "
           f"(cap {c['speed_cap_mps']:g})", file=sys.stderr)

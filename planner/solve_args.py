@@ -95,8 +95,19 @@ def build_parser() -> Parser:
     p.add_argument("--hold", metavar="S", type=nonnegative_float, default=None,
                    help="with --launch: hold the barrier this long [s] after the threat's "
                         "arrival before returning (default 0)")
+    add_show_scale_option(p)
     add_force_option(p)
     return p
+
+
+def add_show_scale_option(p) -> None:
+    """``--show-scale S`` of the Crazyswarm2 files (:mod:`planner.export.crazyswarm`)."""
+    p.add_argument("--show-scale", metavar="S", type=positive_float, default=None,
+                   help="with --export: scale of the Crazyswarm2 trajectories in "
+                        "DIR/crazyswarm2/ for an indoor volume: positions S (p - c) about the "
+                        "mission's horizontal centre c on the floor, times sqrt(S) t (the "
+                        "plan's accelerations, speeds times sqrt(S)); default 1. show.skyc "
+                        "is always full size")
 
 
 def launch_arg(text: str):
@@ -159,7 +170,7 @@ def checked_outputs(args) -> None:
         check_export_dir(args.export, "--export")
     elif args.origin is not None and getattr(args.launch, "kind", None) != "file":
         raise UsageError("--origin places the export on WGS-84: give it with --export DIR")
-    for option in ("firmware", "altitude_frame", "ceiling"):
+    for option in ("firmware", "altitude_frame", "ceiling", "show_scale"):
         if getattr(args, option, None) is not None and args.export is None:
             raise UsageError(f"--{option.replace('_', '-')} is a setting of the export: give "
                              "it with --export DIR")

@@ -8,6 +8,9 @@ For ``n`` UAVs (a plan's, :func:`export_plan`, or a ground mission's, :func:`exp
   (:mod:`planner.export.formats`, items by :mod:`planner.export.mission`);
   ``uav_ii_reference.csv`` — the timed reference, the whole timeline of that UAV
   (:mod:`planner.export.timeline`);
+- ``show.skyc`` (Skybrush) and ``crazyswarm2/uav_ii.csv`` (Crazyswarm2, with
+  ``crazyswarm2/initial_positions.csv``) — every UAV's timed reference as a piecewise cubic
+  through all its samples (:mod:`planner.export.show`);
 - ``report.md``, ``report.png`` and ``mission.png`` — the validation of the flight through
   the executor (:mod:`planner.export.report`) and the checks of the whole mission from its
   timeline and items (:mod:`planner.export.audit`);
@@ -87,7 +90,7 @@ def fly_for_export(plan, *, record: bool = True):
 def export_plan(plan, origin, directory, *, result=None, waypoint_interval_s: float = 1.0,
                 label: str | None = None, firmware: str = "px4",
                 altitude_frame: str = "relative", ceiling: float | None = None,
-                hold_s: float = 0.0) -> dict:
+                hold_s: float = 0.0, show_scale: float = 1.0) -> dict:
     """Write the export folder of ``plan`` placed at ``origin`` (module docstring): its
     timeline (:func:`planner.export.timeline.plan_timeline`, mid-air starts).
 
@@ -103,6 +106,8 @@ def export_plan(plan, origin, directory, *, result=None, waypoint_interval_s: fl
     firmware : "px4" or "ardupilot"; altitude_frame : "relative" or "amsl"
     ceiling : float, m, optional — the highest altitude the report accepts
     hold_s : float, s — hold on the slots this long after the threat's arrival
+    show_scale : float — position scale of the Crazyswarm2 files (times by its square root;
+        :mod:`planner.export.crazyswarm`)
 
     Returns
     -------
@@ -124,12 +129,13 @@ def export_plan(plan, origin, directory, *, result=None, waypoint_interval_s: fl
                          slot_xyz=plan.layout.slots_world[plan.assignment],
                          settings=dict(firmware=firmware, altitude_frame=altitude_frame,
                                        waypoint_interval_s=waypoint_interval_s),
-                         ceiling=ceiling, extra={"hold_s": hold_s})
+                         ceiling=ceiling, extra={"hold_s": hold_s}, show_scale=show_scale)
 
 
 def export_mission(result, origin, directory, *, waypoint_interval_s: float = 1.0,
                    label: str | None = None, firmware: str = "px4",
-                   altitude_frame: str = "relative", ceiling: float | None = None) -> dict:
+                   altitude_frame: str = "relative", ceiling: float | None = None,
+                   show_scale: float = 1.0) -> dict:
     """Write the export folder of a ground mission flown end to end (``result``, a
     :class:`planner.mission.MissionResult`): every UAV from its pad to its landing on it
     (:func:`planner.export.timeline.mission_timeline`). The other parameters are
@@ -151,7 +157,8 @@ def export_mission(result, origin, directory, *, waypoint_interval_s: float = 1.
                          slot_xyz=m.slots,
                          settings=dict(firmware=firmware, altitude_frame=altitude_frame,
                                        waypoint_interval_s=waypoint_interval_s),
-                         ceiling=ceiling, extra={"mission": result.to_dict()})
+                         ceiling=ceiling, extra={"mission": result.to_dict()},
+                         show_scale=show_scale)
 
 
 def _path_missions(timeline, origin, settings: dict, sep) -> tuple:
@@ -180,7 +187,7 @@ def _path_missions(timeline, origin, settings: dict, sep) -> tuple:
 
 
 def _write_export(folder: Path, timeline, val, origin, *, label: str, seed: int, slot_xyz,
-                  settings: dict, ceiling, extra: dict) -> dict:
+                  settings: dict, ceiling, extra: dict, show_scale: float = 1.0) -> dict:
     """Missions from ``timeline``, checked (:func:`planner.export.audit.audit_mission`), then
     every file, the manifest last."""
     from planner.export.audit import audit_mission, audit_rows, separation_over_time
@@ -192,6 +199,7 @@ def _write_export(folder: Path, timeline, val, origin, *, label: str, seed: int,
 
     if ceiling is not None:
         checks.positive("ceiling", ceiling)
+    checks.positive("show_scale", show_scale)
     previous = _previous_files(folder) if folder.is_dir() else None
     sep = separation_over_time(timeline.xyz)
     missions, tol, path_sep = _path_missions(timeline, origin, settings, sep)
@@ -217,6 +225,11 @@ def _write_export(folder: Path, timeline, val, origin, *, label: str, seed: int,
                                slot_xyz=slot_xyz,
                                extra=["", "![mission](mission.png)", "", *audit_rows(audit)]))
     files += ["report.md", "report.png", "mission.png"]
+    from planner.export.show import write_show_files
+
+    show = write_show_files(folder, timeline, title=title, show_scale=show_scale,
+                            manifest=folder / MANIFEST)
+    files += show.pop("files")
     frame = settings["altitude_frame"]
     manifest = {"format": EXPORT_FORMAT, "origin": origin.to_dict(), "layout": label,
                 "n": timeline.n, "seed": seed,
@@ -230,7 +243,7 @@ def _write_export(folder: Path, timeline, val, origin, *, label: str, seed: int,
                 "dt_s": timeline.dt, "ground": timeline.ground,
                 "d_safe_m": timeline.d_safe, "vehicle": timeline.profile.name,
                 "phases": audit.phases, "mission_checks": audit.to_dict(),
-                "validation": val.to_dict(), **extra, "files": files}
+                "validation": val.to_dict(), "show_formats": show, **extra, "files": files}
     for stale in sorted(set(previous or ()) - set(files) - {MANIFEST}):
         (folder / stale).unlink(missing_ok=True)
     write_json(folder / MANIFEST, manifest)
