@@ -215,14 +215,23 @@ def _fmt(v, spec=".2f"):
     return "—" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, spec)
 
 
+def _limits_text(sc: dict) -> str:
+    """The vehicle's limits as the report's first line states them."""
+    v = sc.get("vehicle")
+    if not v or v.get("isotropic"):
+        return f"v_max = {sc['v_max']} m/s, a_max = {sc['a_max']} m/s^2"
+    return (f"vehicle {v['name']}: {v['v_xy']:g} m/s horizontal, {v['v_up']:g} / "
+            f"{v['v_down']:g} m/s climb / descent, {v['a_xy']:g} m/s^2 horizontal, "
+            f"{v['a_up']:g} / {v['a_down']:g} m/s^2 up / down")
+
+
 def format_report(doc: dict) -> str:
     """The human-readable report of a :meth:`LayoutStudy.to_dict` document."""
     sc = doc["scenario"]
     t1 = ", ".join(f"{x:.2f}" for x in sc["t1"])
     lines = [f"Scenario: T1 = ({t1}) m, t_arrive = {sc['t_arrive']:.2f} s, R_s = "
              f"{sc['safety_radius']} m, n = {doc['n']}, sigma = {doc['sigma']} m, "
-             f"min altitude = {sc['min_altitude']} m, v_max = {sc['v_max']} m/s, "
-             f"a_max = {sc['a_max']} m/s^2",
+             f"min altitude = {sc['min_altitude']} m, " + _limits_text(sc),
              f"Voronoi reference {doc['voronoi_reference_m2']:.2f} m^2", ""]
     lines += _layout_lines(doc["layouts"])
     lines += _bound_lines(doc)
