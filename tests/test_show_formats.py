@@ -130,10 +130,10 @@ def cs_eval(data: np.ndarray, t: np.ndarray, derivative: bool = False) -> np.nda
 
 # --- the export --------------------------------------------------------------------------
 
-def _export(folder, n: int, extra=()) -> None:
+def _export(folder, n: int, extra=(), launch=("--launch", "grid")) -> None:
     from planner.solve import main
 
-    argv = ["--n", str(n), "--method", "hex", "--launch", "grid", "--vehicle",
+    argv = ["--n", str(n), "--method", "hex", *launch, "--vehicle",
             "px4-multicopter", "--export", str(folder), "--origin", ORIGIN_TEXT, *extra]
     assert main(argv) == 0
 
@@ -154,7 +154,7 @@ def small(tmp_path_factory):
     return _read(folder)
 
 
-def _check_skyc(ex) -> None:
+def _check_skyc(ex, ground: bool = True) -> None:
     drones = ex["skyc"]["swarm"]["drones"]
     assert len(drones) == ex["man"]["n"]
     for ref, d in zip(ex["refs"], drones):
@@ -163,7 +163,11 @@ def _check_skyc(ex) -> None:
         t, xyz = ref[:, 0], ref[:, 1:4]
         assert np.abs(skyc_position(traj, t) - xyz).max() <= MM
         # home and landing: the pad, on the ground, where the reference starts and ends
-        assert np.abs(np.array(st["home"]) - xyz[0]).max() <= MM and st["home"][2] == 0.0
+        assert st["home"][2] == 0.0
+        if ground:
+            assert np.abs(np.array(st["home"]) - xyz[0]).max() <= MM
+        else:  # mid-air starts: the home is the ground point below the start
+            assert np.abs(np.array(st["home"][:2]) - xyz[0, :2]).max() <= MM
         assert np.abs(np.array(st["landAt"]) - xyz[-1]).max() <= MM
         assert traj["takeoffTime"] < traj["landingTime"] <= t[-1] + 1e-9
         before = t <= traj["takeoffTime"] + 1e-9
@@ -224,6 +228,16 @@ def test_manifest_lists_the_show_files_and_they_are_small(small):
     homes = np.array([[float(v) for v in r.split(",")] for r in rows[1:]])
     assert np.array_equal(homes[:, 0], np.arange(n))
     assert np.abs(homes[:, 1:] - np.array([r[0, 1:4] for r in small["refs"]])).max() <= MM
+
+
+def test_mid_air_plan_export_writes_the_same_curves(tmp_path):
+    """Without --launch the curves start and end at the mid-air starts, as the reference
+    CSVs do, and still reproduce them."""
+    folder = tmp_path / "x"
+    _export(folder, 4, launch=())
+    ex = _read(folder)
+    _check_skyc(ex, ground=False)
+    _check_crazyswarm(ex)
 
 
 def _dense_separation(ex, per_step: int = 8) -> float:
