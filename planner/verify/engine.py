@@ -1,0 +1,136 @@
+"""Fly a :class:`~planner.verify.reference.Reference` with RotorPy (docs/verification.md).
+
+Two engines fly the same vehicle model (RotorPy's multirotor: rotor speeds with first-order
+motor lag, parasitic and rotor drag, its wind) under the same controller (RotorPy's SE3
+geometric controller, its default gains), commanding rotor speeds:
+
+- ``batched`` — RotorPy's ``BatchedMultirotor`` and ``BatchedSE3Control`` (PyTorch): every
+  UAV of every trial is one row of one batch, integrated by fixed-step RK4 (RotorPy's
+  ``rk4``) each ``sim_dt``;
+- ``serial`` — RotorPy's ``Multirotor`` and ``SE3Control`` (numpy, scipy's RK45 each step),
+  one vehicle at a time (no PyTorch needed; winds ``none`` and ``constant`` only).
+
+The reference is fed as RotorPy's flat outputs: position (linear between the plan's samples),
+velocity and acceleration (central differences, linear between samples), zero yaw.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["ENGINES", "SIM_DT", "fly", "reference_at"]
+
+ENGINES = ("batched", "serial")
+SIM_DT = 0.01  # [s] RotorPy's usual step (its examples run at 100 Hz)
+#: RotorPy SE3Control's attitude gains when the parameter set has none (its defaults)
+KP_ATT, KD_ATT = 310.0, 57.0
+
+
+def reference_at(ref, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Position, velocity and acceleration ``(len(times), n, 3)`` of ``ref`` at ``times``."""
+    v, a = ref.derivatives()
+    idx = np.clip(np.searchsorted(ref.t, times, side="right") - 1, 0, len(ref.t) - 2)
+    w = ((times - ref.t[idx]) / ref.dt)[:, None, None]
+
+    def lerp(x):
+        return x[idx] * (1 - w) + x[idx + 1] * w
+
+    return lerp(ref.positions), lerp(v), lerp(a)
+
+
+def _batched(frame, wind, x0: np.ndarray, P, V, A, sim_dt: float, seed: int) -> np.ndarray:
+    """``(steps + 1, B, 3)`` flown by RotorPy's batched engine from ``x0`` ``(B, 3)``
+    (``B = trials * n``; the reference rows ``(steps + 1, n, 3)`` repeat per trial)."""
+    import torch
+    from rotorpy.controllers.quadrotor_control import BatchedSE3Control
+    from rotorpy.vehicles.multirotor import BatchedMultirotor, BatchedMultirotorParams
+
+    torch.set_num_threads(max(1, torch.get_num_threads()))
+    dev = torch.device("cpu")
+    num, reps = len(x0), len(x0) // P.shape[1]
+    params = BatchedMultirotorParams([frame.params] * num, num, dev)
+
+    def t64(x):
+        return torch.as_tensor(np.ascontiguousarray(x), dtype=torch.double)
+
+    state = {"x": t64(x0), "v": torch.zeros(num, 3, dtype=torch.double),
+             "q": t64(np.tile([0.0, 0.0, 0.0, 1.0], (num, 1))),
+             "w": torch.zeros(num, 3, dtype=torch.double),
+             "wind": torch.zeros(num, 3, dtype=torch.double),
+             "rotor_speeds": torch.full((num, 4), frame.hover_rotor_speed, dtype=torch.double)}
+    vehicle = BatchedMultirotor(params, num, state, dev, control_abstraction="cmd_motor_speeds",
+                                aero=True, integrator="rk4")
+    kp = torch.full((num,), float(frame.params.get("kp_att", KP_ATT)), dtype=torch.double)
+    kd = torch.full((num,), float(frame.params.get("kd_att", KD_ATT)), dtype=torch.double)
+    ctrl = BatchedSE3Control(params, num, dev, kp_att=kp, kd_att=kd)
+    gust = wind.build(num, sim_dt, float(max(P[..., 2].max(), 1.0)), seed)
+    zeros, zero1 = torch.zeros(num, 3, dtype=torch.double), torch.zeros(num, dtype=torch.double)
+
+    def flat(s):
+        return {"x": t64(P[s]).repeat(reps, 1), "x_dot": t64(V[s]).repeat(reps, 1),
+                "x_ddot": t64(A[s]).repeat(reps, 1), "x_dddot": zeros, "x_ddddot": zeros,
+                "yaw": zero1, "yaw_dot": zero1}
+
+    out = np.empty((len(P), num, 3))
+    out[0] = x0
+    idxs = np.arange(num)
+    with torch.no_grad():
+        control = ctrl.update(0.0, state, flat(0))
+        for s in range(1, len(P)):  # time steps; every vehicle at once inside
+            state["wind"] = gust.update(s * sim_dt, state["x"]).to(torch.double)
+            state = vehicle.step(state, control, sim_dt, idxs=idxs)
+            control = ctrl.update(s * sim_dt, state, flat(s))
+            out[s] = state["x"].numpy()
+    return out
+
+
+def _serial(frame, wind, x0: np.ndarray, P, V, A, sim_dt: float) -> np.ndarray:
+    """The same flight with RotorPy's numpy ``Multirotor`` / ``SE3Control``, one vehicle at
+    a time (the reference of vehicle ``b`` is UAV ``b % n``'s)."""
+    from rotorpy.controllers.quadrotor_control import SE3Control
+    from rotorpy.vehicles.multirotor import Multirotor
+
+    if wind.kind == "dryden":
+        raise ValueError("--engine serial: flies --wind none or constant only (the Dryden "
+                         "gusts need the batched engine)")
+    n = P.shape[1]
+    out = np.empty((len(P), len(x0), 3))
+    for b in range(len(x0)):  # vehicles (the reference engine; the batched one has none)
+        state = {"x": np.array(x0[b], float), "v": np.zeros(3), "q": np.array([0, 0, 0, 1.0]),
+                 "w": np.zeros(3), "wind": np.array(wind.mean, float),
+                 "rotor_speeds": np.full(4, frame.hover_rotor_speed)}
+        vehicle = Multirotor(frame.params, initial_state=state,
+                             control_abstraction="cmd_motor_speeds", aero=True)
+        ctrl = SE3Control(frame.params)
+
+        def flat(s):
+            return {"x": P[s, b % n], "x_dot": V[s, b % n], "x_ddot": A[s, b % n],
+                    "x_dddot": np.zeros(3), "x_ddddot": np.zeros(3), "yaw": 0.0,
+                    "yaw_dot": 0.0}
+
+        control = ctrl.update(0.0, state, flat(0))
+        out[0, b] = state["x"]
+        for s in range(1, len(P)):
+            state["wind"] = np.array(wind.mean, float)
+            state = vehicle.step(state, control, sim_dt)
+            control = ctrl.update(s * sim_dt, state, flat(s))
+            out[s, b] = state["x"]
+    return out
+
+
+def fly(ref, frame, wind, offsets: np.ndarray, *, engine: str = "batched",
+        sim_dt: float = SIM_DT, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """``(t (S + 1,), positions (S + 1, trials, n, 3))``: every UAV of ``ref`` flown from its
+    first reference point plus ``offsets`` ``(trials, n, 3)``, each trial one draw."""
+    if engine not in ENGINES:
+        raise ValueError(f"--engine {engine}: not one of {', '.join(ENGINES)}")
+    steps = int(round(ref.t[-1] / sim_dt))
+    times = np.arange(steps + 1) * sim_dt
+    P, V, A = reference_at(ref, times)
+    trials, n = offsets.shape[:2]
+    x0 = (ref.positions[0][None] + offsets).reshape(trials * n, 3)
+    if engine == "batched":
+        flown = _batched(frame, wind, x0, P, V, A, sim_dt, seed)
+    else:
+        flown = _serial(frame, wind, x0, P, V, A, sim_dt)
+    return times, flown.reshape(len(times), trials, n, 3)

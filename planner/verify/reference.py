@@ -1,0 +1,132 @@
+"""The timed reference :mod:`planner.verify` flies: from a saved mission (``--plan``) or from
+an export folder's per-UAV timed CSVs (``--export-dir``), with the feed-forward velocity and
+acceleration the SE3 controller takes (central differences of the sampled reference)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["Reference", "from_mission", "from_export", "load_reference"]
+
+
+@dataclass(frozen=True)
+class Reference:
+    """Every UAV's planned position every ``dt`` from pad to pad.
+
+    t (K + 1,) s; positions (K + 1, n, 3) m; phase (K + 1,) index into ``phase_names``;
+    windows: phase name -> (first, last) sample; slots (n, 3) m (where the barrier stands);
+    barrier_s: the planned time the barrier is up; t_arrive_s: the threat's arrival (nan:
+    unknown); d_safe m; profile: the VehicleProfile the plan keeps; source: what was read."""
+
+    t: np.ndarray
+    positions: np.ndarray
+    phase: np.ndarray
+    phase_names: tuple
+    windows: dict
+    slots: np.ndarray
+    barrier_s: float
+    t_arrive_s: float
+    d_safe: float
+    dt: float
+    profile: object
+    source: str
+    margin_m: float | None = None  # the tracking margin E the plan keeps (None: unknown)
+
+    @property
+    def n(self) -> int:
+        return self.positions.shape[1]
+
+    def derivatives(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(velocity, acceleration)`` ``(K + 1, n, 3)``: central differences of the
+        samples (one-sided at the ends, where the reference is at rest)."""
+        v = np.gradient(self.positions, self.dt, axis=0)
+        a = np.gradient(v, self.dt, axis=0)
+        v[0] = v[-1] = 0.0
+        a[0] = a[-1] = 0.0
+        return v, a
+
+    def at(self, times: np.ndarray) -> np.ndarray:
+        """The reference positions ``(len(times), n, 3)`` at ``times``, linear between
+        samples (the executor's ``x += v dt`` within a step)."""
+        idx = np.clip(np.searchsorted(self.t, times, side="right") - 1, 0, len(self.t) - 2)
+        w = ((times - self.t[idx]) / self.dt)[:, None, None]
+        return self.positions[idx] * (1 - w) + self.positions[idx + 1] * w
+
+
+def from_mission(mission, source: str) -> Reference:
+    """The :meth:`Mission.timed_reference` of a saved mission with its schedule."""
+    from planner.mission.mission import PHASES
+
+    ref = mission.timed_reference()
+    phases = mission.schedule()
+    windows = {p.name: (p.start_step, p.end_step) for p in phases}
+    sc = mission.scenario
+    return Reference(ref.t, ref.positions, ref.phase, tuple(PHASES), windows,
+                     np.asarray(mission.slots, float), float(mission.barrier_s),
+                     float(sc.t_arrive), float(sc.safe_distance), float(sc.dt), sc.profile,
+                     source, getattr(sc, "effective_margin", None))
+
+
+def _read_csv(path: Path) -> np.ndarray:
+    data = np.loadtxt(path, delimiter=",", skiprows=1, usecols=(0, 1, 2, 3), ndmin=2)
+    if data.shape[0] < 2:
+        raise ValueError(f"--export-dir: {path.name} holds fewer than two samples")
+    return data
+
+
+def from_export(directory) -> Reference:
+    """The timed reference CSVs ``uav_ii_reference.csv`` of an export folder, with its
+    manifest (``export.json``: dt, d_safe, vehicle, phases)."""
+    from planner.io import read_json
+    from planner.model.vehicle import BUILTIN
+
+    folder = Path(directory)
+    manifest = folder / "export.json"
+    if not manifest.is_file():
+        raise ValueError(f"--export-dir {directory}: no export.json (not an export folder)")
+    doc = read_json(manifest, what="export manifest")
+    files = sorted(folder.glob("uav_*_reference.csv"))
+    if not files or len(files) != int(doc.get("n", len(files))):
+        raise ValueError(f"--export-dir {directory}: {len(files)} reference CSVs for "
+                         f"n = {doc.get('n')}")
+    data = [_read_csv(f) for f in files]
+    t = data[0][:, 0]
+    if any(d.shape != data[0].shape or not np.allclose(d[:, 0], t, atol=1e-3) for d in data):
+        raise ValueError(f"--export-dir {directory}: the reference CSVs are not on one clock")
+    dt = float(doc.get("dt_s", np.median(np.diff(t))))
+    pos = np.stack([d[:, 1:4] for d in data], axis=1)
+    names = tuple(p["name"] for p in doc.get("phases", ())) or ("flight",)
+    windows, phase = {}, np.zeros(len(t), dtype=np.int64)
+    for idx, p in enumerate(doc.get("phases", ())):
+        k0 = int(round(p["t_start_s"] / dt))
+        k1 = min(int(round(p["t_end_s"] / dt)), len(t) - 1)
+        windows[p["name"]] = (k0, k1)
+        phase[k0:k1 + 1] = idx
+    if not windows:
+        windows = {"flight": (0, len(t) - 1)}
+    hold = windows.get("hold", windows.get("transit", (len(t) - 1, len(t) - 1)))
+    barrier = windows["transit"][1] * dt if "transit" in windows else float("nan")
+    vehicle = doc.get("vehicle", "point-mass")
+    if vehicle not in BUILTIN:
+        raise ValueError(f"--export-dir {directory}: vehicle {vehicle!r} is not a built-in "
+                         "profile (verify the saved mission with --plan instead)")
+    return Reference(t, pos, phase, names, windows, pos[hold[0]].copy(), barrier,
+                     float("nan"), float(doc["d_safe_m"]), dt, BUILTIN[vehicle],
+                     str(directory), doc.get("tracking_margin_m"))
+
+
+def load_reference(plan=None, export_dir=None) -> Reference:
+    """``--plan MISSION.json`` or ``--export-dir DIR``; ValueError naming the option."""
+    if export_dir is not None:
+        return from_export(export_dir)
+    from planner.mission.commands import is_mission_file
+    from planner.mission.mission import Mission
+
+    if not is_mission_file(plan):
+        raise ValueError(f"--plan {plan}: not a saved mission (make one with planner.solve "
+                         "--launch grid --save-plan FILE.json; a plain plan's mid-air "
+                         "flight is not verified)")
+    return from_mission(Mission.load(plan), str(plan))

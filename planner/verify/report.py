@@ -1,0 +1,125 @@
+"""What ``planner.verify`` writes into ``--out DIR``: ``verify.json`` (every trial's
+measurements), ``report.md`` with ``separation.png`` and ``tracking.png``, and
+``trajectories.npz`` (``positions`` ``(steps, n, 3)`` of trial 0, ``t``, ``reference``; with
+more trials also ``positions_all`` ``(steps, trials, n, 3)``)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["write_outputs", "summary_lines"]
+
+
+def _shade(ax, ref):
+    colors = ("#e8f0ff", "#fff2e0", "#eaf7ea", "#fde8e8", "#f0e8fb")
+    for idx, (name, (k0, k1)) in enumerate(ref.windows.items()):
+        ax.axvspan(k0 * ref.dt, k1 * ref.dt, color=colors[idx % len(colors)], zorder=0)
+        ax.text((k0 + k1) / 2 * ref.dt, 1.0, name, transform=ax.get_xaxis_transform(),
+                ha="center", va="bottom", fontsize=8)
+
+
+def _figures(out: Path, ref, t, per_step, series) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(9, 3.6))
+    _shade(ax, ref)
+    ax.plot(t[1:], per_step, lw=1.0, color="C0", label="least pair distance (RotorPy flight)")
+    ax.axhline(ref.d_safe, color="C3", ls="--", lw=1.0, label=f"d_safe = {ref.d_safe:g} m")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("separation [m]")
+    ax.set_ylim(0, max(3 * ref.d_safe, float(np.nanmin(per_step)) * 1.5))
+    ax.legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "separation.png", dpi=110)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(9, 3.6))
+    _shade(ax, ref)
+    ax.plot(t, series["horizontal"].max(axis=1), lw=1.0, color="C0",
+            label="horizontal (worst UAV)")
+    ax.plot(t, series["vertical"].max(axis=1), lw=1.0, color="C2", label="vertical (worst UAV)")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("tracking error [m]")
+    ax.legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "tracking.png", dpi=110)
+    plt.close(fig)
+
+
+def summary_lines(doc: dict) -> list[str]:
+    """The verdict lines (printed and at the top of the report)."""
+    worst = doc["worst"]
+    lines = [f"{doc['n']} UAVs x {doc['trials']} trial(s), airframe {doc['airframe']['name']}, "
+             f"engine {doc['engine']}, wind {doc['wind']}, sim step {doc['sim_dt_s']} s",
+             f"tracking error: horizontal max {worst['horizontal_max_m']:.3f} m "
+             f"(p99 {worst['horizontal_p99_m']:.3f}), vertical max "
+             f"{worst['vertical_max_m']:.3f} m (p99 {worst['vertical_p99_m']:.3f})",
+             f"least pair distance {worst['min_separation_m']:.3f} m (d_safe "
+             f"{doc['d_safe_m']:g} m): {worst['pairs_below_d_safe']} pair(s) closer",
+             f"lowest altitude while airborne {worst['min_airborne_altitude_m']:.3f} m"]
+    if worst.get("barrier_s") is not None:
+        lines.append(f"barrier up at {worst['barrier_s']:.2f} s (planned "
+                     f"{doc['planned_barrier_s']:.2f} s, threat {doc['t_arrive_s']:.2f} s)")
+    if "within_margin" in worst:
+        lines.append(f"tracking margin E = {worst['margin_m']:g} m: "
+                     + ("held" if worst["within_margin"] else "EXCEEDED"))
+    return lines
+
+
+def _phase_table(trial: dict) -> list[str]:
+    sep = {r["phase"]: r["min_separation_m"] for r in trial["separation"]["per_phase"]}
+    rows = ["| phase | horizontal max [m] | horizontal p99 [m] | vertical max [m] | "
+            "vertical p99 [m] | least pair distance [m] |", "|---|---|---|---|---|---|"]
+    for r in trial["tracking"]["per_phase"]:
+        rows.append(f"| {r['phase']} | {r['horizontal_max_m']:.3f} | {r['horizontal_p99_m']:.3f}"
+                    f" | {r['vertical_max_m']:.3f} | {r['vertical_p99_m']:.3f} | "
+                    f"{sep.get(r['phase'], float('nan')):.3f} |")
+    return rows
+
+
+def _audit_table(trial: dict) -> list[str]:
+    keys = ("max_horizontal_speed_mps", "max_climb_mps", "max_descent_mps",
+            "max_horizontal_accel_mps2", "max_up_accel_mps2", "max_down_accel_mps2")
+    rows = ["| phase | " + " | ".join(k.replace("max_", "").replace("_", " ") for k in keys)
+            + " | exceeded |", "|---" * (len(keys) + 2) + "|"]
+    for r in trial["audit"]:
+        rows.append(f"| {r['phase']} | " + " | ".join(f"{r[k]:.2f}" for k in keys)
+                    + f" | {', '.join(r['exceeded']) or '-'} |")
+    return rows
+
+
+def _markdown(doc: dict) -> str:
+    t0 = doc["trials_detail"][0]
+    sep = t0["separation"]
+    tight = sorted(sep["per_phase"], key=lambda r: r["min_separation_m"])[0]
+    text = ["# RotorPy verification", "", f"Plan: `{doc['source']}`", "",
+            *[f"- {s}" for s in summary_lines(doc)], "",
+            f"Tightest phase: **{tight['phase']}** ({tight['min_separation_m']:.3f} m); the "
+            f"closest pair UAVs {sep['pair'][0]} and {sep['pair'][1]} at t = {sep['at_s']:.2f} s.",
+            "", "Airframe " + doc["airframe"]["why"], "",
+            "## Trial 0 per phase", "", *_phase_table(t0), "",
+            "Per-axis audit of the flown trajectory at the plan's step (limits of vehicle "
+            f"`{doc['vehicle']}`; the flown vehicle is not rate-limited, so small excesses "
+            "are the controller's, not the plan's):", "", *_audit_table(t0), "",
+            "![separation](separation.png)", "", "![tracking error](tracking.png)", ""]
+    return "\n".join(text)
+
+
+def write_outputs(out, doc: dict, ref, t, flown, per_step, series) -> None:
+    """Write the folder (module docstring); ``flown`` ``(S + 1, trials, n, 3)``."""
+    from planner.io import write_json, write_text
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    write_json(out / "verify.json", doc)
+    arrays = {"positions": flown[:, 0], "t": t, "reference": ref.at(t)}
+    if flown.shape[1] > 1:
+        arrays["positions_all"] = flown
+    np.savez_compressed(out / "trajectories.npz", **arrays)
+    _figures(out, ref, t, per_step, series)
+    write_text(out / "report.md", _markdown(doc))
