@@ -220,6 +220,7 @@ def test_manifest_lists_the_show_files_and_they_are_small(small):
     steps = len(small["refs"][0]) - 1
     pieces = [len(d) for d in small["cs"]]
     assert man["show_formats"]["pieces_total"] == sum(pieces)
+    assert man["show_formats"]["skyc_segments_whole_ms"] is True  # dt = 0.1 s
     assert max(pieces) < 0.75 * steps  # holds, cruises and constant-rate changes are merged
     for ref, d in zip(small["refs"], small["skyc"]["swarm"]["drones"]):
         assert len(d["settings"]["trajectory"]["points"]) <= max(pieces) + 1

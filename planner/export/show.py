@@ -126,5 +126,7 @@ def write_show_files(folder: Path, timeline, *, title: str, show_scale: float = 
             "crazyswarm2_d_safe_m": sc.scale * timeline.d_safe,
             "pieces_per_uav_max": int(max(counts)), "pieces_total": int(sum(counts)),
             "crazyflie_poly4d_pieces": CRAZYFLIE_POLY4D_PIECES,
+            # skybrush-server rounds every segment's duration to 1 ms
+            "skyc_segments_whole_ms": bool(abs(dt * 1000 - round(dt * 1000)) < 1e-6),
             "max_deviation_from_steps_m": deviation,
             "max_jump_at_piece_boundaries": jump}
