@@ -22,7 +22,8 @@ __all__ = ["STAY_TOLERANCE", "LEG_HORIZON_S", "DETOUR_OFFSET", "detour_legs",
 STAY_TOLERANCE = 1e-6
 #: [s] most time one leg of the re-planned flight may take (it stops once all hover)
 LEG_HORIZON_S = 120.0
-#: detour plane's distance from the barrier plane, in units of ``d_safe``
+#: detour plane's distance from the barrier plane, in units of ``d_safe + 2E`` (the
+#: certificate's separation, :mod:`planner.model.margin`)
 DETOUR_OFFSET = 2.0
 
 
@@ -45,7 +46,7 @@ def detour_legs(scenario: Scenario, pos: np.ndarray, goals: np.ndarray):
     on one plane, so every assignment's cost changes by the same amount.
     """
     nrm = np.asarray(scenario.normal, float)
-    h = DETOUR_OFFSET * scenario.safe_distance
+    h = DETOUR_OFFSET * scenario.separation
     stays = np.linalg.norm(goals - pos, axis=-1) <= STAY_TOLERANCE
     off = scenario.plane_offset(pos)
     on_plane = np.abs(off) <= scenario.plane_tolerance

@@ -124,6 +124,10 @@ def format_table(doc: dict) -> str:
     lines = [f"{doc['algorithm']}  N={doc['n']}  trials={doc['trials']}  seed={doc['seed']}  "
              f"t_arrive={doc['scenario']['t_arrive']:.2f} s",
              f"{'metric':26s} {'mean':>10s} {'std':>10s}  unit  (trials defined)"]
+    if doc.get("tracking_margin_m"):
+        lines.insert(1, f"tracking margin E = {doc['tracking_margin_m']:g} m: certified to "
+                        f"d_safe + 2E = {doc['separation_m']:g} m (violations count pairs "
+                        "closer than that)")
     for name, m in doc["metrics"].items():
         unit = METRIC_UNITS.get(name, "")
         if m["mean"] is None:
@@ -286,6 +290,8 @@ def _main(args) -> int:
            "trials": args.trials, "seed": seed,
            "plan": args.plan, "scenario": scenario.to_dict(), "metrics": metrics.to_dict(),
            "startup_s": startup, "wall_s_per_trial": wall / args.trials}
+    if scenario.effective_margin > 0:
+        doc.update(tracking_margin_m=scenario.effective_margin, separation_m=scenario.separation)
     if scenario.vehicle is not None:
         from planner.executor.audit import axis_report
 

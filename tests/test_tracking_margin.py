@@ -239,6 +239,7 @@ def test_cli_flags(tmp_path, capsys):
                           "--tracking-margin", "0.5", "--json", str(out)]) == 0
     doc = json.loads(out.read_text())
     assert doc["scenario"]["tracking_margin"] == 0.5
+    assert doc["tracking_margin_m"] == 0.5 and doc["separation_m"] == 3.0
     plan = tmp_path / "plan.json"
     assert solve.main(["--n", "7", "--method", "hex", "--tracking-margin", "0.3",
                        "--save-plan", str(plan)]) == 0
@@ -256,3 +257,15 @@ def test_cli_flags(tmp_path, capsys):
             assert main(["--n", "5"] + argv) == 2
             err = capsys.readouterr().err.strip().splitlines()
             assert len(err) == 1 and err[0].startswith("error:") and what in err[0], err
+
+
+def test_validation_report_checks_the_flight_against_the_margined_distances(planned):
+    from planner.export.report import validate_flight
+
+    sc, res = planned[E]
+    lim = validate_flight(res).limits
+    assert lim["d_safe_m"] == sc.separation and lim["ground_clearance_m"] == sc.clearance
+    assert lim["tracking_margin_m"] == E
+    assert validate_flight(res).min_separation >= lim["d_safe_m"]
+    bare = validate_flight(planned[0.0][1]).limits
+    assert bare["d_safe_m"] == 2.0 and "tracking_margin_m" not in bare

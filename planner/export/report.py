@@ -122,9 +122,12 @@ def validate_flight(result, trial: int = 0) -> FlightValidation:
                 "collisions": int(result.collisions[trial]),
                 "violations": int(result.violations[trial]),
                 "ground_contacts": int(result.ground_contacts[trial])}
-    limits = {"v_max_mps": sc.v_max, "a_max_mps2": sc.a_max, "d_safe_m": sc.safe_distance,
-              "d_collide_m": sc.collide_distance, "ground_clearance_m": sc.ground_clearance,
+    # with a tracking margin E the flight is certified to d_safe + 2E and ground_clearance + E
+    limits = {"v_max_mps": sc.v_max, "a_max_mps2": sc.a_max, "d_safe_m": sc.separation,
+              "d_collide_m": sc.collide_distance, "ground_clearance_m": sc.clearance,
               "slot_spacing_m": 2 * sc.safety_radius}
+    if sc.effective_margin > 0:
+        limits["tracking_margin_m"] = sc.effective_margin
     return FlightValidation(t, sep, speed, accel, tr[..., 2].min(axis=1), arrival,
                             sc.t_arrive, executor, limits)
 
@@ -132,6 +135,11 @@ def validate_flight(result, trial: int = 0) -> FlightValidation:
 def _f(v, spec=".3f") -> str:
     return "—" if v is None or (isinstance(v, float) and not math.isfinite(v)) else \
         format(v, spec)
+
+
+def _plus(limits: dict, text: str) -> str:
+    """``text`` when the flight was certified with a tracking margin, else nothing."""
+    return text if limits.get("tracking_margin_m") else ""
 
 
 def _ok(good) -> str:
@@ -154,7 +162,8 @@ def report_markdown(val: FlightValidation, missions, *, title: str, origin,
         lines += [f"![validation]({figure})", ""]
     lines += ["| check | flight | executor | limit | within |", "|---|---|---|---|---|",
               f"| minimum separation (continuous time) [m] | {val.min_separation:.6f} | "
-              f"{ex['min_pair_distance_m']:.6f} | >= d_safe {lim['d_safe_m']:g} | "
+              f"{ex['min_pair_distance_m']:.6f} | >= d_safe{_plus(lim, ' + 2E')} "
+              f"{lim['d_safe_m']:g} | "
               f"{_ok(val.min_separation >= lim['d_safe_m'])} |",
               f"| maximum speed [m/s] | {val.max_speed:.4f} | {ex['max_speed_mps']:.4f} | "
               f"<= v_max {lim['v_max_mps']:g} | "
@@ -163,7 +172,7 @@ def report_markdown(val: FlightValidation, missions, *, title: str, origin,
               f"{ex['max_accel_mps2']:.4f} | <= a_max {lim['a_max_mps2']:g} | "
               f"{_ok(val.max_accel <= lim['a_max_mps2'] * (1 + 1e-9))} |",
               f"| minimum altitude [m] | {val.min_altitude:.4f} | {ex['min_altitude_m']:.4f} | "
-              f">= {lim['ground_clearance_m']:g} | "
+              f">= {lim['ground_clearance_m']:g}{_plus(lim, ' (ground clearance + E)')} | "
               f"{_ok(val.min_altitude >= lim['ground_clearance_m'])} |",
               f"| last UAV on its slot [s] | {_f(float(last), '.2f')} | | "
               f"<= t_arrive {val.t_arrive:.2f} | "
