@@ -269,3 +269,26 @@ def test_validation_report_checks_the_flight_against_the_margined_distances(plan
     assert validate_flight(res).min_separation >= lim["d_safe_m"]
     bare = validate_flight(planned[0.0][1]).limits
     assert bare["d_safe_m"] == 2.0 and "tracking_margin_m" not in bare
+
+
+def test_mission_cli_carries_the_margin_into_the_flight_and_the_export(tmp_path, capsys):
+    from planner import simulate, solve
+    from planner.export.timeline import mission_timeline
+    from planner.mission.mission import Mission
+
+    path = tmp_path / "mission.json"
+    assert solve.main(["--n", "9", "--method", "hex", "--vehicle", "px4-multicopter",
+                       "--launch", "grid", "--tracking-margin", "0.45",
+                       "--save-plan", str(path)]) == 0
+    mission = Mission.load(path)
+    assert mission.scenario.separation == pytest.approx(2.9)
+    out = tmp_path / "flown.json"
+    assert simulate.main(["--plan", str(path), "--json", str(out)]) == 0
+    flown = json.loads(out.read_text())["mission"]["flown"]
+    assert flown["min_separation_m"] >= 2.9 and flown["violations"] == 0
+    # the export checks its timeline against the margined distance
+    assert mission_timeline(fly_mission(mission)).d_safe == mission.scenario.separation
+    capsys.readouterr()
+    assert simulate.main(["--plan", str(path), "--tracking-margin", "0.2"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--tracking-margin" in err[0]
