@@ -148,7 +148,7 @@ def near_pairs(dist, speed, scenario, need: float):
         top = min(sc.v_max, speed[i] + sc.a_max * sc.dt)
         reach.append(top * sc.dt + braking_length(top, sc.a_max, sc.dt))
     return [(i, j) for i in range(n) for j in range(n)
-            if dist[i][j] < reach[i] + reach[j] + need and dist[i][j] >= sc.safe_distance
+            if dist[i][j] < reach[i] + reach[j] + need and dist[i][j] >= sc.separation
             and i != j]
 
 
@@ -192,7 +192,7 @@ def safety_filter(pos, vel, v, speed, cand, ucor, accept, dist, scenario) -> lis
     sc = scenario
     n = len(pos)
     dt, a_max = sc.dt, sc.a_max
-    need = sc.safe_distance + FILTER_MARGIN_M
+    need = sc.separation + FILTER_MARGIN_M
     wcor = [corridor(vel[i], braking_length(speed[i], a_max, dt)) for i in range(n)]
     pairs = near_pairs(dist, speed, sc, need)
     bad = conflicts(pos, ucor, wcor, ucor, need, pairs)
@@ -205,7 +205,7 @@ def safety_filter(pos, vel, v, speed, cand, ucor, accept, dist, scenario) -> lis
         u_other = [u2[i] if retry[i] else ucor[i] for i in range(n)]
         hit2 = conflicts(pos, u2, wcor, u_other, need, pairs, among=retry)
         for i in range(n):
-            if retry[i] and not hit2[i] and clears_ground(pos[i], u2[i], sc.ground_clearance):
+            if retry[i] and not hit2[i] and clears_ground(pos[i], u2[i], sc.clearance):
                 cand[i] = c2[i]
                 first[i] = True
     return first
@@ -231,7 +231,7 @@ def limit_velocity(pos, vel, v_star, hovering, scenario, *, goal, own_goal, filt
     cand = [v[i] if land[i] else clamp_velocity(vel[i], v[i], a_max, sc.v_max, dt)
             for i in range(n)]
     ucor = [candidate_corridor(c, a_max, dt) for c in cand]
-    accept = [clears_ground(pos[i], ucor[i], sc.ground_clearance) for i in range(n)]
+    accept = [clears_ground(pos[i], ucor[i], sc.clearance) for i in range(n)]
     speed = [norm(x) for x in vel]
     brake_v = [stop_step(vel[i], speed[i], a_max, dt) for i in range(n)]
     brakes = 0

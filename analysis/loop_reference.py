@@ -248,7 +248,7 @@ def start_tally(pos, scenario: Scenario) -> LoopTally:
                                           + (pi[2] - pj[2]) ** 2)
     for i in range(n):
         for j in range(i + 1, n):
-            violations += d[i][j] < scenario.safe_distance
+            violations += d[i][j] < scenario.separation
             collisions += d[i][j] < scenario.collide_distance
             min_pair = min(min_pair, d[i][j])
     return LoopTally(distance=d, violations=violations, collisions=collisions,
@@ -260,7 +260,7 @@ def tally_step(tally: LoopTally, p0, p1, scenario: Scenario) -> None:
     ``p0 -> p1``, and the next step's distances. Counterpart:
     :func:`planner.executor.safety.tally_step`."""
     n = len(p0)
-    d_safe, d_coll = scenario.safe_distance, scenario.collide_distance
+    d_safe, d_coll = scenario.separation, scenario.collide_distance
     new_dist = [[0.0] * n for _ in range(n)]
     for i in range(n):
         for j in range(i + 1, n):
@@ -279,7 +279,7 @@ def tally_step(tally: LoopTally, p0, p1, scenario: Scenario) -> None:
 
 def start_audit(pos, scenario: Scenario) -> LoopAudit:
     """The audit at ``t = 0``. Counterpart: :func:`planner.executor.audit.start_audit`."""
-    z_low = scenario.ground_clearance
+    z_low = scenario.clearance
     return LoopAudit(max_speed=0.0, max_accel=0.0, min_altitude=min(p[2] for p in pos),
                      ground_contacts=sum(p[2] < z_low for p in pos))
 
@@ -287,7 +287,7 @@ def start_audit(pos, scenario: Scenario) -> LoopAudit:
 def audit_step(kin: LoopAudit, p0, p1, v0, v1, scenario: Scenario) -> None:
     """The audit after the step ``(p0, v0) -> (p1, v1)``. Counterpart:
     :func:`planner.executor.audit.audit_step`."""
-    z_low = scenario.ground_clearance
+    z_low = scenario.clearance
     for i in range(len(p0)):
         kin.max_speed = max(kin.max_speed, norm(v1[i]))
         kin.max_accel = max(kin.max_accel,

@@ -292,3 +292,22 @@ def test_mission_cli_carries_the_margin_into_the_flight_and_the_export(tmp_path,
     assert simulate.main(["--plan", str(path), "--tracking-margin", "0.2"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--tracking-margin" in err[0]
+
+
+@pytest.mark.parametrize("kernel", ["numpy", "numba"])
+def test_plain_python_loop_reference_flies_the_margin_as_the_engine(kernel):
+    """The bench's loop reference (analysis.loop_reference) reads the same margined
+    distances: with E = 0.9 m it follows the engine through the filter's brakes."""
+    from analysis.loop_reference import run_loop
+
+    sc = Scenario(start_low=(168.0, 58.0, 5.0), start_high=(178.0, 68.0, 13.0),
+                  tracking_margin=E)
+    eng = run(sc, 8, trial_rngs(0, 8, 1), horizon_s=200 * sc.dt, stop_when_settled=False,
+              safety_filter=True, kernel=kernel)
+    loop = run_loop(sc, 8, trial_rngs(0, 8, 1)[0], steps=200, safety_filter=True)
+    np.testing.assert_allclose(loop.final_pos, eng.final_pos[0], rtol=0, atol=1e-9)
+    assert loop.filter_brakes == eng.filter_brakes[0] > 0
+    assert (loop.violations, loop.ground_contacts) == (eng.violations[0],
+                                                       eng.ground_contacts[0])
+    assert loop.min_pair_distance == pytest.approx(eng.min_pair_distance[0], abs=1e-9)
+    assert eng.min_pair_distance[0] >= sc.separation

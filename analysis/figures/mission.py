@@ -51,6 +51,9 @@ def plot_mission_phases(result, path, *, title: str = ""):
     sep.plot(0.5 * (t[1:] + t[:-1]), np.where(np.isfinite(gap), gap, np.nan),
              color="tab:blue", lw=1, label="least pair distance (continuous time)")
     sep.axhline(sc.safe_distance, color="tab:red", lw=1, label="d_safe")
+    if sc.effective_margin > 0:  # the certified distance with a tracking margin E
+        sep.axhline(sc.separation, color="tab:orange", lw=1, ls="-.",
+                    label=f"d_safe + 2E (E = {sc.effective_margin:g} m)")
     sep.plot([], [], color="tab:red", ls="--", lw=1, label="threat arrives")
     sep.plot([], [], color="tab:green", ls=":", lw=1.2, label="barrier complete")
     _shade(sep, result)
