@@ -311,3 +311,19 @@ def test_plain_python_loop_reference_flies_the_margin_as_the_engine(kernel):
                                                        eng.ground_contacts[0])
     assert loop.min_pair_distance == pytest.approx(eng.min_pair_distance[0], abs=1e-9)
     assert eng.min_pair_distance[0] >= sc.separation
+
+
+def test_sparse_pairs_fly_the_margin_as_the_dense_ones():
+    """The k-d-tree pair path (its filter and tally radii follow d_safe + 2E) gives the
+    dense path's flight."""
+    sc = Scenario(**BOX, tracking_margin=E)
+    runs = [run(sc, 12, trial_rngs(5, 12, 1), record=True, horizon_s=15.0, kernel="numpy",
+                safety_filter=True, pairs=p) for p in ("dense", "sparse")]
+    # the two sum in different orders; the hybrid's interactions then amplify the last bits
+    # (1e-14 to 1e-4 over 150 steps), so the flights agree closely early, and the decisions
+    # (the filter's brakes) and the certificate agree throughout
+    np.testing.assert_allclose(runs[1].trajectory[:40], runs[0].trajectory[:40], rtol=0,
+                               atol=1e-9)
+    assert runs[1].filter_brakes[0] == runs[0].filter_brakes[0] > 0
+    for r in runs:
+        assert continuous_min(r.trajectory[:, 0]) >= sc.separation
