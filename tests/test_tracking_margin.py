@@ -178,6 +178,11 @@ def test_the_profile_default_is_the_margin_and_the_scenario_overrides_it():
     # a start separation given explicitly stays what it was
     assert Scenario(start_separation=0.0).replace(tracking_margin=0.5).start_separation == 0.0
     assert all(p.tracking_margin == 0.0 for p in BUILTIN.values())
+    # a [vehicle] table sets it: a built-in with a measured margin reads back as modified
+    px4 = profile_from_dict({"name": "px4-multicopter", "tracking_margin": 0.3})
+    assert px4.name == "px4-multicopter (modified)" and px4.tracking_margin == 0.3
+    assert profile_from_dict(json.loads(json.dumps(px4.to_dict()))) == px4
+    assert Scenario(vehicle=px4).separation == pytest.approx(2.6)
 
 
 # ---------------------------------------------------------------------------- refused
