@@ -77,7 +77,10 @@ def _worst(trials: list[dict]) -> dict:
                                            "vertical_max_m", "vertical_p99_m", "total_max_m")}
     out["min_separation_m"] = min(t["separation"]["min_m"] for t in trials)
     out["pairs_below_d_safe"] = max(t["separation"]["pairs_below_d_safe"] for t in trials)
-    out["min_airborne_altitude_m"] = min(t["ground"]["min_airborne_altitude_m"] for t in trials)
+    out["max_below_reference_m"] = max(t["ground"]["max_below_reference_m"] for t in trials)
+    cruise = [r["min_altitude_m"] for t in trials for r in t["ground"]["per_phase"]
+              if r["phase"] in ("transit", "hold", "return")]
+    out["min_cruise_altitude_m"] = min(cruise) if cruise else None
     if trials[0]["arrival"]:
         out["barrier_s"] = max(t["arrival"]["flown_barrier_s"] for t in trials)
     if "margin_m" in trials[0]["tracking"]:

@@ -104,7 +104,11 @@ def measure_trial(ref, t: np.ndarray, flown: np.ndarray, margin_m: float | None 
                        "close_pairs": sep["close_pairs"].tolist(),
                        "close_min_m": sep["close_min_m"].round(6).tolist(),
                        "per_phase": sep_phase},
-        "ground": ground_clearance(flown, reference),
+        "ground": {**ground_clearance(flown, reference),
+                   "per_phase": [{"phase": name, "min_altitude_m": float(
+                       flown[_phase_of(ref, t) == i][..., 2].min())}
+                       for i, name in enumerate(ref.phase_names)
+                       if (_phase_of(ref, t) == i).any()]},
         "arrival": _arrival(ref, t, flown),
         "audit": _audit(ref, t, flown)}
     if margin_m is not None:

@@ -61,7 +61,9 @@ def summary_lines(doc: dict) -> list[str]:
              f"{worst['vertical_max_m']:.3f} m (p99 {worst['vertical_p99_m']:.3f})",
              f"least pair distance {worst['min_separation_m']:.3f} m (d_safe "
              f"{doc['d_safe_m']:g} m): {worst['pairs_below_d_safe']} pair(s) closer",
-             f"lowest altitude while airborne {worst['min_airborne_altitude_m']:.3f} m"]
+             f"at most {worst['max_below_reference_m']:.3f} m below the reference altitude"
+             + ("" if worst["min_cruise_altitude_m"] is None else
+                f"; lowest in transit, hold and return {worst['min_cruise_altitude_m']:.3f} m")]
     if worst.get("barrier_s") is not None:
         lines.append(f"barrier up at {worst['barrier_s']:.2f} s (planned "
                      f"{doc['planned_barrier_s']:.2f} s, threat {doc['t_arrive_s']:.2f} s)")
