@@ -144,7 +144,10 @@ def readme_blocks(runs: Path) -> dict[str, str]:
     setup = json.loads((runs / "setup" / "setup.json").read_text(encoding="utf-8"))
     times = {c["command"]: c["wall_s"] for c in setup["commands"]}
     s_line = read_stamp(runs / "setup").line()
-    blocks = {"setup": s_line + "\n\n" + "\n".join(
+    load = setup.get("load_average")
+    loaded = (f"\n\nThe machine's load average was {load[0]:.1f} when these ran (2 CPUs: above "
+              "2, other work shared them)." if load else "")
+    blocks = {"setup": s_line + loaded + "\n\n" + "\n".join(
         f"- `{cmd}`: {wall:.0f} s" if wall >= 10 else f"- `{cmd}`: {wall:.1f} s"
         for cmd, wall in times.items()) + "\n",
         "main-job": s_line + "\n\n```text\n" + setup["main_job"]["output"].rstrip() + "\n```\n"}
