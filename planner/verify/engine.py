@@ -38,16 +38,34 @@ def reference_at(ref, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nda
     return lerp(ref.positions), lerp(v), lerp(a)
 
 
-def _batched(frame, wind, x0: np.ndarray, P, V, A, sim_dt: float, seed: int) -> np.ndarray:
-    """``(steps + 1, B, 3)`` flown by RotorPy's batched engine from ``x0`` ``(B, 3)``
-    (``B = trials * n``; the reference rows ``(steps + 1, n, 3)`` repeat per trial)."""
+def wind_series(wind, num: int, steps: int, sim_dt: float, altitude: float,
+                seed: int) -> np.ndarray:
+    """``(steps + 1, num, 3)`` [m/s] RotorPy's wind for every vehicle at every step (its
+    none / constant / Dryden models do not depend on the vehicle's position), drawn here once
+    before the flight (the gusts do not depend on how the batch is flown)."""
+    if wind.kind != "dryden":
+        return np.broadcast_to(np.asarray(wind.mean, float), (steps + 1, num, 3))
+    import torch
+
+    gust = wind.build(num, sim_dt, altitude, seed)
+    out = np.zeros((steps + 1, num, 3))
+    with torch.no_grad():
+        for s in range(1, steps + 1):
+            out[s] = gust.update(s * sim_dt, None).numpy()
+    return out
+
+
+def _batched(frame, W: np.ndarray, x0: np.ndarray, P, V, A, sim_dt: float,
+             reps: int) -> np.ndarray:
+    """``(steps + 1, B, 3)`` flown by RotorPy's batched engine from ``x0`` ``(B, 3)`` in the
+    wind ``W`` ``(steps + 1, B, 3)``; the reference rows ``(steps + 1, m, 3)`` are tiled
+    ``reps`` times (``B = reps * m``)."""
     import torch
     from rotorpy.controllers.quadrotor_control import BatchedSE3Control
     from rotorpy.vehicles.multirotor import BatchedMultirotor, BatchedMultirotorParams
 
-    torch.set_num_threads(max(1, torch.get_num_threads()))
     dev = torch.device("cpu")
-    num, reps = len(x0), len(x0) // P.shape[1]
+    num = len(x0)
     params = BatchedMultirotorParams([frame.params] * num, num, dev)
 
     def t64(x):
@@ -63,7 +81,6 @@ def _batched(frame, wind, x0: np.ndarray, P, V, A, sim_dt: float, seed: int) -> 
     kp = torch.full((num,), float(frame.params.get("kp_att", KP_ATT)), dtype=torch.double)
     kd = torch.full((num,), float(frame.params.get("kd_att", KD_ATT)), dtype=torch.double)
     ctrl = BatchedSE3Control(params, num, dev, kp_att=kp, kd_att=kd)
-    gust = wind.build(num, sim_dt, float(max(P[..., 2].max(), 1.0)), seed)
     zeros, zero1 = torch.zeros(num, 3, dtype=torch.double), torch.zeros(num, dtype=torch.double)
 
     def flat(s):
@@ -77,7 +94,7 @@ def _batched(frame, wind, x0: np.ndarray, P, V, A, sim_dt: float, seed: int) -> 
     with torch.no_grad():
         control = ctrl.update(0.0, state, flat(0))
         for s in range(1, len(P)):  # time steps; every vehicle at once inside
-            state["wind"] = gust.update(s * sim_dt, state["x"]).to(torch.double)
+            state["wind"] = t64(W[s])
             state = vehicle.step(state, control, sim_dt, idxs=idxs)
             control = ctrl.update(s * sim_dt, state, flat(s))
             out[s] = state["x"].numpy()
@@ -121,7 +138,8 @@ def _serial(frame, wind, x0: np.ndarray, P, V, A, sim_dt: float) -> np.ndarray:
 def fly(ref, frame, wind, offsets: np.ndarray, *, engine: str = "batched",
         sim_dt: float = SIM_DT, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """``(t (S + 1,), positions (S + 1, trials, n, 3))``: every UAV of ``ref`` flown from its
-    first reference point plus ``offsets`` ``(trials, n, 3)``, each trial one draw."""
+    first reference point plus ``offsets`` ``(trials, n, 3)``, each trial one draw (all of
+    them rows of one batch: its cost per step hardly grows with the rows)."""
     if engine not in ENGINES:
         raise ValueError(f"--engine {engine}: not one of {', '.join(ENGINES)}")
     steps = int(round(ref.t[-1] / sim_dt))
@@ -129,8 +147,9 @@ def fly(ref, frame, wind, offsets: np.ndarray, *, engine: str = "batched",
     P, V, A = reference_at(ref, times)
     trials, n = offsets.shape[:2]
     x0 = (ref.positions[0][None] + offsets).reshape(trials * n, 3)
-    if engine == "batched":
-        flown = _batched(frame, wind, x0, P, V, A, sim_dt, seed)
-    else:
+    if engine == "serial":
         flown = _serial(frame, wind, x0, P, V, A, sim_dt)
+        return times, flown.reshape(len(times), trials, n, 3)
+    W = wind_series(wind, trials * n, steps, sim_dt, float(max(P[..., 2].max(), 1.0)), seed)
+    flown = _batched(frame, W, x0, P, V, A, sim_dt, trials)
     return times, flown.reshape(len(times), trials, n, 3)
