@@ -144,3 +144,37 @@ def test_verify_without_rotorpy_says_how_to_install(monkeypatch, tmp_path, capsy
     assert main(["--plan", str(tmp_path / "m.json"), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "pip install" in err[0] and "[dynamics]" in err[0]
+
+
+def test_reference_of_a_mission_and_its_flat_outputs(tmp_path):
+    from planner.layouts.base import Method
+    from planner.layouts.build import build_layout
+    from planner.mission import launch_pads, make_mission, parse_launch
+    from planner.model.scenario import Scenario
+    from planner.model.vehicle import BUILTIN
+    from planner.plans import make_plan
+    from planner.verify.engine import reference_at
+    from planner.verify.reference import load_reference
+
+    sc = Scenario(vehicle=BUILTIN["px4-multicopter"])
+    plan = make_plan(sc, build_layout(sc, Method.HEX, 3, sigma=5.0, seed=0), sigma=5.0, seed=0)
+    pads, spacing = launch_pads(parse_launch("grid"), sc, 3)
+    mission = make_mission(plan, pads, hold_s=1.0, pad_spacing_m=spacing, launch="grid")
+    mission.save(tmp_path / "m.json")
+    ref = load_reference(str(tmp_path / "m.json"))
+    tr = mission.timed_reference()
+    np.testing.assert_array_equal(ref.positions, tr.positions)
+    assert ref.windows["transit"][1] == ref.windows["hold"][0]  # contiguous phases
+    np.testing.assert_allclose(ref.slots, mission.slots)
+    # the flat outputs on a finer clock: the samples themselves, at rest at both ends
+    times = np.arange(int(round(ref.t[-1] / 0.02)) + 1) * 0.02
+    p, v, a = reference_at(ref, times)
+    np.testing.assert_allclose(p[::5], ref.positions, atol=1e-9)
+    assert np.abs(v[0]).max() == 0 and np.abs(v[-1]).max() == 0
+    # velocity feed-forward: the central difference of the samples
+    k = ref.windows["transit"][0] + 20
+    np.testing.assert_allclose(v[5 * k], (ref.positions[k + 1] - ref.positions[k - 1])
+                               / (2 * ref.dt), atol=1e-9)
+    with pytest.raises(ValueError, match="--plan .*not a saved mission"):
+        plan.save(tmp_path / "plain.json")
+        load_reference(str(tmp_path / "plain.json"))
