@@ -68,8 +68,9 @@ def summary_lines(doc: dict) -> list[str]:
         lines.append(f"barrier up at {worst['barrier_s']:.2f} s (planned "
                      f"{doc['planned_barrier_s']:.2f} s, threat {doc['t_arrive_s']:.2f} s)")
     if "within_margin" in worst:
-        lines.append(f"tracking margin E = {worst['margin_m']:g} m: "
-                     + ("held" if worst["within_margin"] else "EXCEEDED"))
+        lines.append(f"tracking margin E = {worst['margin_m']:g} m (the plan keeps d_safe + 2E "
+                     f"between simulated UAVs): 3-D error {worst['total_max_m']:.3f} m "
+                     + ("within E" if worst["within_margin"] else "beyond E"))
     return lines
 
 
