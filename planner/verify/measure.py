@@ -63,12 +63,13 @@ def _arrival(ref, t, flown) -> dict:
     last = min(last, len(t) - 1)
     flown_at = arrival_times(flown, t, ref.slots, ARRIVAL_TOL_M, (first, last))
     planned = arrival_times(ref.at(t), t, ref.slots, ARRIVAL_TOL_M, (first, last))
-    late = flown_at - planned
+    both = np.isfinite(flown_at) & np.isfinite(planned)
+    late = np.where(both, flown_at - np.where(both, planned, 0.0), -np.inf)
     barrier = float(flown_at.max())
     out = {"tolerance_m": ARRIVAL_TOL_M, "planned_barrier_s": ref.barrier_s,
            "flown_barrier_s": barrier,
-           "arrival_late_s": {"max": float(late.max()), "mean": float(late.mean()),
-                              "uav_max": int(np.argmax(late))},
+           "arrival_late_s": ({"max": float(late.max()), "mean": float(late[both].mean()),
+                               "uav_max": int(np.argmax(late))} if both.any() else None),
            "not_arrived": int(np.isinf(flown_at).sum()),
            "t_arrive_s": ref.t_arrive_s}
     if np.isfinite(ref.t_arrive_s):
