@@ -178,3 +178,46 @@ def test_reference_of_a_mission_and_its_flat_outputs(tmp_path):
     with pytest.raises(ValueError, match="--plan .*not a saved mission"):
         plan.save(tmp_path / "plain.json")
         load_reference(str(tmp_path / "plain.json"))
+
+
+def _synthetic_reference(k_transit: int = 40, cut: int | None = None):
+    from planner.model.vehicle import BUILTIN
+    from planner.verify.reference import Reference
+
+    dt, n = 0.1, 3
+    pads = np.array([[0.0, 0, 0], [4, 0, 0], [8, 0, 0]])
+    slots = pads + [0, 20, 5]
+    beta = np.concatenate([np.linspace(0, 1, k_transit + 1), np.ones(20)])
+    pos = pads[None] + beta[:, None, None] * (slots - pads)[None]
+    phase = np.r_[np.zeros(k_transit, int), np.ones(21, int)]
+    windows = {"transit": (0, k_transit), "hold": (k_transit, k_transit + 20)}
+    t = np.arange(len(pos)) * dt
+    if cut is not None:
+        pos, phase, t = pos[:cut + 1], phase[:cut + 1], t[:cut + 1]
+        windows = {"transit": (0, min(cut, k_transit))}
+    return Reference(t, pos, phase, ("transit", "hold"), windows, slots, k_transit * dt,
+                     50.0, 2.0, dt, BUILTIN["px4-multicopter"], "synthetic", 0.1), n
+
+
+def test_measure_trial_on_a_shifted_flight():
+    import warnings
+
+    from planner.verify.measure import measure_trial
+
+    ref, n = _synthetic_reference()
+    t = np.arange(int(round(ref.t[-1] / 0.05)) + 1) * 0.05
+    flown = ref.at(t) + np.array([0.03, -0.04, 0.02])  # every UAV off by 5 cm across, 2 up
+    doc, series, per_step = measure_trial(ref, t, flown, ref.margin_m)
+    assert doc["tracking"]["horizontal_max_m"] == pytest.approx(0.05)
+    assert doc["tracking"]["vertical_max_m"] == pytest.approx(0.02)
+    assert doc["tracking"]["within_margin"]  # 0.054 m of 3-D error within E = 0.1 m
+    assert doc["separation"]["min_m"] == pytest.approx(4.0)  # a rigid shift keeps distances
+    assert doc["separation"]["pairs_below_d_safe"] == 0
+    arr = doc["arrival"]
+    assert arr["not_arrived"] == 0 and arr["barrier_before_threat"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        cut, _ = _synthetic_reference(cut=20)  # cut short in transit: nobody arrived
+        tc = np.arange(int(round(cut.t[-1] / 0.05)) + 1) * 0.05
+        doc, _, _ = measure_trial(cut, tc, cut.at(tc), None)
+    assert doc["arrival"]["not_arrived"] == n and doc["arrival"]["arrival_late_s"] is None
