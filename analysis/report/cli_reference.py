@@ -12,6 +12,7 @@ __all__ = ["COMMANDS", "help_text", "markdown"]
 COMMANDS = {
     "planner.solve": "layouts, their metrics and bounds; the main job",
     "planner.simulate": "one algorithm or a saved plan over many trials",
+    "planner.verify": "a ground mission flown by RotorPy's multirotor model (the dynamics extra)",
     "analysis.table1": "the paper's Table 1 and Figures 9-10, ours beside the paper's",
     "analysis.compare": "heuristic against optimal coverage, against the bounds",
     "analysis.safety_study": "collisions, separation and limits over sizes and start boxes",
