@@ -22,9 +22,26 @@ SLOW_TESTS = {
     "test_multiscale_sum_of_squares_on_the_scaled_engagement_at_2000": "assignment at N = 2000",
 }
 
+#: single cases of a parametrised test (the full name), where the default tier keeps the others
+SLOW_CASES = {
+    "test_compact_reaches_packing_record_with_default_budget[31]":
+        "the largest record case (n = 15, 20 stay)",
+    "test_mission_files_follow_the_firmware_and_the_profile[ardupilot]":
+        "a second 50-UAV mission export (px4 stays)",
+    "test_mission_files_follow_the_firmware_and_the_profile[px4_amsl]":
+        "a third 50-UAV mission export (px4 stays)",
+}
+SLOW_TESTS.update({
+    "test_ctrl_c_in_table1_leaves_a_clean_resumable_store":
+        "a whole Table 1 run interrupted and resumed (the runner's own tests stay)",
+    "test_resume_after_interruption": "an experiment interrupted and resumed in a subprocess",
+    "test_default_search_above_the_switch_is_feasible_and_deterministic":
+        "two default searches above the near-pair switch",
+})
+
 
 def pytest_collection_modifyitems(config, items):
     for item in items:
         name = item.originalname if hasattr(item, "originalname") else item.name
-        if item.path.name in SLOW_FILES or name in SLOW_TESTS:
+        if item.path.name in SLOW_FILES or name in SLOW_TESTS or item.name in SLOW_CASES:
             item.add_marker(pytest.mark.slow)
