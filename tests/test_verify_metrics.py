@@ -161,7 +161,7 @@ def test_reference_of_a_mission_and_its_flat_outputs(tmp_path):
     pads, spacing = launch_pads(parse_launch("grid"), sc, 3)
     mission = make_mission(plan, pads, hold_s=1.0, pad_spacing_m=spacing, launch="grid")
     mission.save(tmp_path / "m.json")
-    ref = load_reference(str(tmp_path / "m.json"))
+    ref = load_reference(str(tmp_path / "m.json"), reference="planned")
     tr = mission.timed_reference()
     np.testing.assert_array_equal(ref.positions, tr.positions)
     assert ref.windows["transit"][1] == ref.windows["hold"][0]  # contiguous phases

@@ -35,6 +35,11 @@ def _parser():
     src.add_argument("--export-dir", metavar="DIR",
                      help="an export folder (planner.solve --export): its uav_ii_reference.csv "
                      "files and export.json")
+    p.add_argument("--reference", choices=("flown", "planned"), default="flown",
+                   help="with --plan: flown (default) flies the mission's flight behind the "
+                   "safety filter, the certified trajectory --export writes; planned flies "
+                   "its planned straight legs (Mission.timed_reference), which no "
+                   "certificate covers")
     p.add_argument("--dynamics", choices=("rotorpy",), default="rotorpy",
                    help="the vehicle model (RotorPy, the optional extra [dynamics])")
     p.add_argument("--out", metavar="DIR", required=True, help="output folder")
@@ -55,6 +60,10 @@ def _parser():
                    "vehicle profile, PX4's SIH quad-X first)")
     p.add_argument("--sim-dt", type=positive_float, default=0.01, metavar="S",
                    help="simulator and controller step [s]")
+    p.add_argument("--feedforward-window", type=positive_int, default=None, metavar="K",
+                   help="plan samples (odd) the acceleration feed-forward is averaged over "
+                   "(default 3: the flown mission's step-by-step bang-bang acceleration is "
+                   "more jerk than the airframe follows; 1: fed as it is)")
     p.add_argument("--duration", type=positive_float, default=None, metavar="S",
                    help="fly only the first S seconds (a quick look)")
     return p
@@ -94,14 +103,17 @@ def run(args) -> tuple[dict, float]:
     import numpy as np
 
     from planner.verify.airframe import HEADROOM, choose_airframe
-    from planner.verify.engine import fly
-    from planner.verify.measure import measure_trial
+    from planner.verify.engine import FEEDFORWARD_WINDOW, fly
+    from planner.verify.measure import measure_trial, reference_separation
     from planner.verify.reference import load_reference
     from planner.verify.report import write_outputs
     from planner.verify.wind import parse_wind
 
     wind = parse_wind(args.wind)
-    ref = load_reference(args.plan, args.export_dir)
+    if args.export_dir is not None and args.reference != "flown":
+        raise ValueError("--reference planned: only with --plan (an export holds the flown "
+                         "trajectory)")
+    ref = load_reference(args.plan, args.export_dir, args.reference)
     if args.duration is not None:
         ref = _truncate(ref, args.duration)
     if abs(ref.dt / args.sim_dt - round(ref.dt / args.sim_dt)) > 1e-9:
@@ -112,8 +124,11 @@ def run(args) -> tuple[dict, float]:
     offsets[..., :2] = rng.normal(0.0, args.init_sigma, size=(args.trials, ref.n, 2))
     torch_seed = int(rng.integers(2 ** 62))
     start = time.perf_counter()
+    window = FEEDFORWARD_WINDOW if args.feedforward_window is None else args.feedforward_window
+    if window % 2 == 0:
+        raise ValueError(f"--feedforward-window {window}: must be odd")
     t, flown = fly(ref, frame, wind, offsets, engine=args.engine, sim_dt=args.sim_dt,
-                   seed=torch_seed)
+                   seed=torch_seed, window=window)
     seconds = time.perf_counter() - start
     trials, first = [], None
     for k in range(args.trials):
@@ -126,10 +141,11 @@ def run(args) -> tuple[dict, float]:
            f"a_up {limits['a_up']:.2f}, a_down {limits['a_down']:.2f}, a_xy "
            f"{limits['a_xy']:.2f} m/s^2 at v_xy + wind (the profile asks "
            f"{ref.profile.a_up:g}, {ref.profile.a_down:g}, {ref.profile.a_xy:g}).")
-    doc = {"format": "swarmbarrier-verify/1", "source": ref.source, "n": ref.n,
+    doc = {"format": "swarmbarrier-verify/1", "source": ref.source, "reference": ref.kind,
+           "reference_separation": reference_separation(ref), "n": ref.n,
            "trials": args.trials, "seed": args.seed, "init_sigma_m": args.init_sigma,
            "engine": args.engine, "dynamics": "rotorpy", "wind": wind.label,
-           "sim_dt_s": args.sim_dt, "plan_dt_s": ref.dt, "vehicle": ref.profile.name,
+           "sim_dt_s": args.sim_dt, "plan_dt_s": ref.dt, "feedforward_window": window, "vehicle": ref.profile.name,
            "airframe": {"name": frame.name, **limits, "why": why},
            "d_safe_m": ref.d_safe, "planned_barrier_s": ref.barrier_s,
            "t_arrive_s": ref.t_arrive_s, "duration_s": float(t[-1])}

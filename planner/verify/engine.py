@@ -11,24 +11,50 @@ geometric controller, its default gains), commanding rotor speeds:
   one vehicle at a time (no PyTorch needed; winds ``none`` and ``constant`` only).
 
 The reference is fed as RotorPy's flat outputs: position (linear between the plan's samples),
-velocity and acceleration (central differences, linear between samples), zero yaw.
+velocity and acceleration (central differences, linear between samples), zero yaw. The
+flown mission behind the safety filter changes its acceleration every plan step (the
+executor's bang-bang tracking law and brakes: up to 7 m/s^2 from one 0.1 s step to the next
+on a px4 mission); fed as it is, that square wave is more jerk than the airframe's attitude
+loop can follow (one UAV of a 50-UAV px4 mission lost 2.5 m of height and 4.4 m of track),
+so the acceleration feed-forward is averaged over ``window`` plan samples
+(``--feedforward-window``, default :data:`FEEDFORWARD_WINDOW`; 1 feeds it as it is).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["ENGINES", "SIM_DT", "fly", "reference_at"]
+__all__ = ["ENGINES", "SIM_DT", "FEEDFORWARD_WINDOW", "fly", "reference_at", "smoothed"]
 
 ENGINES = ("batched", "serial")
 SIM_DT = 0.01  # [s] RotorPy's usual step (its examples run at 100 Hz)
+#: plan samples the acceleration feed-forward is averaged over (module docstring)
+FEEDFORWARD_WINDOW = 3
 #: RotorPy SE3Control's attitude gains when the parameter set has none (its defaults)
 KP_ATT, KD_ATT = 310.0, 57.0
 
 
-def reference_at(ref, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Position, velocity and acceleration ``(len(times), n, 3)`` of ``ref`` at ``times``."""
+def smoothed(a: np.ndarray, window: int) -> np.ndarray:
+    """``a`` ``(K + 1, n, 3)`` averaged over ``window`` (odd) consecutive samples, centred
+    (fewer at the ends, which are at rest); ``window`` 1 returns ``a``."""
+    if window <= 1:
+        return a
+    if window % 2 == 0:
+        raise ValueError(f"--feedforward-window {window}: must be odd")
+    half = window // 2
+    c = np.concatenate([np.zeros((1, *a.shape[1:])), np.cumsum(a, axis=0)])
+    k = np.arange(len(a))
+    lo, hi = np.maximum(k - half, 0), np.minimum(k + half + 1, len(a))
+    return (c[hi] - c[lo]) / (hi - lo)[:, None, None]
+
+
+def reference_at(ref, times: np.ndarray, window: int = 1
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Position, velocity and acceleration ``(len(times), n, 3)`` of ``ref`` at ``times``;
+    the acceleration feed-forward averaged over ``window`` plan samples (:func:`smoothed`;
+    the positions, against which the error is measured, are the reference's)."""
     v, a = ref.derivatives()
+    a = smoothed(a, window)
     idx = np.clip(np.searchsorted(ref.t, times, side="right") - 1, 0, len(ref.t) - 2)
     w = ((times - ref.t[idx]) / ref.dt)[:, None, None]
 
@@ -136,7 +162,8 @@ def _serial(frame, wind, x0: np.ndarray, P, V, A, sim_dt: float) -> np.ndarray:
 
 
 def fly(ref, frame, wind, offsets: np.ndarray, *, engine: str = "batched",
-        sim_dt: float = SIM_DT, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        sim_dt: float = SIM_DT, seed: int = 0,
+        window: int = 1) -> tuple[np.ndarray, np.ndarray]:
     """``(t (S + 1,), positions (S + 1, trials, n, 3))``: every UAV of ``ref`` flown from its
     first reference point plus ``offsets`` ``(trials, n, 3)``, each trial one draw (all of
     them rows of one batch: its cost per step hardly grows with the rows)."""
@@ -144,7 +171,7 @@ def fly(ref, frame, wind, offsets: np.ndarray, *, engine: str = "batched",
         raise ValueError(f"--engine {engine}: not one of {', '.join(ENGINES)}")
     steps = int(round(ref.t[-1] / sim_dt))
     times = np.arange(steps + 1) * sim_dt
-    P, V, A = reference_at(ref, times)
+    P, V, A = reference_at(ref, times, window)
     trials, n = offsets.shape[:2]
     x0 = (ref.positions[0][None] + offsets).reshape(trials * n, 3)
     if engine == "serial":

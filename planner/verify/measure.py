@@ -9,7 +9,7 @@ import numpy as np
 from planner.verify.metrics import (arrival_times, ground_clearance, separation,
                                     tracking_errors)
 
-__all__ = ["measure_trial", "ARRIVAL_TOL_M"]
+__all__ = ["measure_trial", "reference_separation", "tight_spots", "ARRIVAL_TOL_M"]
 
 #: [m] a UAV has arrived on its slot once it stays this close to it
 ARRIVAL_TOL_M = 0.25
@@ -32,7 +32,8 @@ def _per_phase(ref, t, err: dict) -> list[dict]:
                      "horizontal_max_m": float(h.max()),
                      "horizontal_p99_m": float(np.percentile(h, 99)),
                      "vertical_max_m": float(v.max()),
-                     "vertical_p99_m": float(np.percentile(v, 99))})
+                     "vertical_p99_m": float(np.percentile(v, 99)),
+                     "total_max_m": float(err["series"]["total"][sel].max())})
     return rows
 
 
@@ -78,6 +79,30 @@ def _arrival(ref, t, flown) -> dict:
     return out
 
 
+def reference_separation(ref) -> dict:
+    """The reference's own continuous-time least pair distance (piecewise linear at the
+    plan's step) and its margin over ``d_safe``: what a vehicle may use of it."""
+    sep = separation(ref.positions, ref.d_safe)
+    at = float(ref.t[sep["argmin_step"]]) if sep["argmin_step"] >= 0 else None
+    return {"min_m": sep["min_m"], "pair": list(sep["pair"]), "at_s": at,
+            "margin_over_d_safe_m": sep["min_m"] - ref.d_safe}
+
+
+def tight_spots(ref, t: np.ndarray, sep: dict) -> list[dict]:
+    """Where the margin was tight: the pairs of least flown distance (``separation``'s
+    ``tightest``), each with its time, phase, slack over ``d_safe`` and the reference's
+    distance of that pair at that time (what the vehicles' errors took of it)."""
+    rows = []
+    for i, j, dist, step in sep["tightest"]:
+        tk = float(t[step])
+        ref_pos = ref.at(np.array([tk, float(t[step + 1])]))
+        planned = float(np.linalg.norm(ref_pos[:, i] - ref_pos[:, j], axis=-1).min())
+        rows.append({"pair": [i, j], "min_m": dist, "at_s": tk,
+                     "phase": ref.phase_names[int(_phase_of(ref, np.array([tk]))[0])],
+                     "slack_m": dist - ref.d_safe, "reference_m": planned})
+    return rows
+
+
 def measure_trial(ref, t: np.ndarray, flown: np.ndarray, margin_m: float | None = None) -> dict:
     """Everything measured on one trial's ``flown`` ``(S + 1, n, 3)`` at ``t``; ``margin_m``:
     the tracking margin ``E`` the plan assumed (None: none), checked against the error."""
@@ -104,7 +129,7 @@ def measure_trial(ref, t: np.ndarray, flown: np.ndarray, margin_m: float | None 
                        "pairs_below_d_safe": int(len(sep["close_pairs"])),
                        "close_pairs": sep["close_pairs"].tolist(),
                        "close_min_m": sep["close_min_m"].round(6).tolist(),
-                       "per_phase": sep_phase},
+                       "per_phase": sep_phase, "tight": tight_spots(ref, t, sep)},
         "ground": {**ground_clearance(flown, reference),
                    "per_phase": [{"phase": name, "min_altitude_m": float(
                        flown[_phase_of(ref, t) == i][..., 2].min())}

@@ -14,6 +14,9 @@ __all__ = ["tracking_errors", "separation", "segment_min_distance", "arrival_tim
 
 #: Steps per block of :func:`separation` (its k-d tree is built once per block)
 BLOCK_STEPS = 50
+#: pairs :func:`separation` lists as the tightest, those closer than TIGHT_REACH d_safe
+TIGHT_PAIRS = 10
+TIGHT_REACH = 1.5
 
 
 def tracking_errors(flown: np.ndarray, ref: np.ndarray) -> dict:
@@ -58,25 +61,32 @@ def _block_pairs(seg: np.ndarray, d_safe: float) -> np.ndarray:
     return tree.query_pairs(max(nearest + 4 * r, d_safe + 2 * r) + 1e-9, output_type="ndarray")
 
 
-def separation(traj: np.ndarray, d_safe: float, *, block: int = BLOCK_STEPS) -> dict:
+def separation(traj: np.ndarray, d_safe: float, *, block: int = BLOCK_STEPS,
+               tight: int = TIGHT_PAIRS) -> dict:
     """Continuous-time pair separation of ``traj`` ``(K + 1, n, 3)``.
 
     Returns ``per_step`` ``(K,)`` (least pair distance during each step), ``min_m``,
     ``argmin_step`` and ``pair`` (the closest pair), ``close_pairs`` ``(P, 2)`` (every pair
     that came closer than ``d_safe`` at some time) and ``close_min_m`` (their least
-    distances). No loop over pairs: each block of ``block`` steps takes its candidate pairs
-    from one k-d tree (:func:`_block_pairs`) and evaluates them on all its steps at once."""
+    distances), ``tightest`` (up to ``tight`` pairs of least distance, closest first, as
+    ``(i, j, least distance, step)``: every pair that came closer than ``TIGHT_REACH d_safe``,
+    and the closest pair in any case; each distance exact). No loop over pairs: each block of
+    ``block`` steps takes its candidate pairs from one k-d tree (:func:`_block_pairs`, every
+    pair that comes within ``TIGHT_REACH d_safe`` in it among them) and evaluates them on all
+    its steps at once."""
     traj = np.asarray(traj, dtype=float)
     k, n = traj.shape[0] - 1, traj.shape[1]
     per_step = np.full(max(k, 0), np.inf)
     close: dict[tuple[int, int], float] = {}
     best = (np.inf, -1, (-1, -1))
+    pair_min, pair_step = np.full(n * n, np.inf), np.full(n * n, -1)
     if n < 2 or k < 1:
         return {"per_step": per_step, "min_m": np.inf, "argmin_step": -1, "pair": (-1, -1),
-                "close_pairs": np.zeros((0, 2), int), "close_min_m": np.zeros(0)}
+                "close_pairs": np.zeros((0, 2), int), "close_min_m": np.zeros(0),
+                "tightest": []}
     for s0 in range(0, k, block):  # blocks of steps, not pairs
         seg = traj[s0:min(k, s0 + block) + 1]
-        pairs = _block_pairs(seg, d_safe)
+        pairs = _block_pairs(seg, TIGHT_REACH * d_safe)
         if not len(pairs):
             continue
         i, j = pairs[:, 0], pairs[:, 1]
@@ -87,13 +97,28 @@ def separation(traj: np.ndarray, d_safe: float, *, block: int = BLOCK_STEPS) -> 
             st, p = divmod(flat, d.shape[1])
             best = (float(d.flat[flat]), s0 + st, (int(i[p]), int(j[p])))
         low = d.min(axis=0)
+        key, better = i * n + j, low < pair_min[i * n + j]
+        pair_min[key[better]] = low[better]
+        pair_step[key[better]] = s0 + d.argmin(axis=0)[better]
         for p in np.flatnonzero(low < d_safe):  # only the (rare) pairs below d_safe
             key = (int(i[p]), int(j[p]))
             close[key] = min(close.get(key, np.inf), float(low[p]))
     keys = sorted(close)
     return {"per_step": per_step, "min_m": best[0], "argmin_step": best[1], "pair": best[2],
             "close_pairs": np.array(keys, dtype=int).reshape(-1, 2),
-            "close_min_m": np.array([close[q] for q in keys])}
+            "close_min_m": np.array([close[q] for q in keys]),
+            "tightest": _tightest(pair_min, pair_step, n, tight, TIGHT_REACH * d_safe)}
+
+
+def _tightest(pair_min: np.ndarray, pair_step: np.ndarray, n: int, count: int,
+              reach: float) -> list:
+    """Up to ``count`` pairs of least distance, ``(i, j, least distance, step)`` each, closest
+    first: those closer than ``reach`` (their minima are exact: every block in which they
+    come that close holds them) and the closest pair in any case."""
+    order = np.argsort(pair_min, kind="stable")[:count]
+    order = order[:max(1, int(np.sum(pair_min[order] < reach)))]
+    order = order[np.isfinite(pair_min[order])]
+    return [(int(q // n), int(q % n), float(pair_min[q]), int(pair_step[q])) for q in order]
 
 
 def arrival_times(traj: np.ndarray, t: np.ndarray, goals: np.ndarray, tol: float,

@@ -1,6 +1,14 @@
-"""The timed reference :mod:`planner.verify` flies: from a saved mission (``--plan``) or from
-an export folder's per-UAV timed CSVs (``--export-dir``), with the feed-forward velocity and
-acceleration the SE3 controller takes (central differences of the sampled reference)."""
+"""The timed reference :mod:`planner.verify` flies, with the feed-forward velocity and
+acceleration the SE3 controller takes (central differences of the sampled reference):
+
+- ``--plan MISSION.json`` (default ``reference="flown"``): the mission flown behind the
+  certified safety filter (:func:`planner.mission.fly_mission`) on one clock
+  (:func:`planner.export.timeline.mission_timeline`), computed in memory exactly as
+  ``planner.solve --export`` computes the trajectory its timed CSVs hold: the certified
+  flight. ``reference="planned"`` flies :meth:`Mission.timed_reference` instead (the
+  planned straight legs, which no certificate covers);
+- ``--export-dir DIR``: an export folder's per-UAV timed CSVs (the same flown trajectory,
+  rounded to the CSV's 1e-6 m)."""
 
 from __future__ import annotations
 
@@ -9,7 +17,16 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["Reference", "from_mission", "from_export", "load_reference"]
+__all__ = ["Reference", "from_mission", "from_timeline", "from_export", "load_reference",
+           "REFERENCES", "FLOWN", "PLANNED"]
+
+#: what each kind of reference is, as the report says it
+FLOWN = ("the flown mission behind the safety filter (planner.mission.fly_mission): the "
+         "certified trajectory the export's timed CSVs hold")
+PLANNED = ("the mission's planned timed reference (Mission.timed_reference: straight legs, "
+           "not the certified flight)")
+EXPORTED = "the export folder's timed reference CSVs (the certified flown trajectory)"
+REFERENCES = ("flown", "planned")
 
 
 @dataclass(frozen=True)
@@ -34,6 +51,7 @@ class Reference:
     profile: object
     source: str
     margin_m: float | None = None  # the tracking margin E the plan keeps (None: unknown)
+    kind: str = ""  # which reference this is (FLOWN, PLANNED, EXPORTED)
 
     @property
     def n(self) -> int:
@@ -56,10 +74,40 @@ class Reference:
         return self.positions[idx] * (1 - w) + self.positions[idx + 1] * w
 
 
-def from_mission(mission, source: str) -> Reference:
-    """The :meth:`Mission.timed_reference` of a saved mission with its schedule."""
+def _tags(windows: dict, names: tuple, length: int) -> np.ndarray:
+    """``(length,)`` phase index per sample: each window's samples, a later phase taking
+    the sample two windows share."""
+    phase = np.zeros(length, dtype=np.int64)
+    for name, (k0, k1) in windows.items():
+        phase[k0:k1 + 1] = names.index(name)
+    return phase
+
+
+def from_timeline(timeline, mission, source: str) -> Reference:
+    """The :class:`planner.export.timeline.Timeline` of ``mission`` flown end to end."""
+    sc = mission.scenario
+    names = tuple(name for name, _, _ in timeline.phases)
+    windows = {name: (int(k0), int(k1)) for name, k0, k1 in timeline.phases}
+    t = timeline.t
+    return Reference(t, timeline.xyz, _tags(windows, names, len(t)), names, windows,
+                     np.asarray(mission.slots, float), float(timeline.barrier_s),
+                     float(timeline.t_arrive), float(sc.safe_distance), float(sc.dt),
+                     sc.profile, source, float(sc.effective_margin), FLOWN)
+
+
+def from_mission(mission, source: str, reference: str = "flown") -> Reference:
+    """The reference of a saved mission: ``"flown"`` its flight behind the safety filter as
+    the export writes it, ``"planned"`` its :meth:`Mission.timed_reference` (module
+    docstring)."""
     from planner.mission.mission import PHASES
 
+    if reference not in REFERENCES:
+        raise ValueError(f"--reference {reference!r}: one of {', '.join(REFERENCES)}")
+    if reference == "flown":
+        from planner.export.timeline import mission_timeline
+        from planner.mission.fly import fly_mission
+
+        return from_timeline(mission_timeline(fly_mission(mission)), mission, source)
     ref = mission.timed_reference()
     phases = mission.schedule()
     windows = {p.name: (p.start_step, p.end_step) for p in phases}
@@ -67,7 +115,7 @@ def from_mission(mission, source: str) -> Reference:
     return Reference(ref.t, ref.positions, ref.phase, tuple(PHASES), windows,
                      np.asarray(mission.slots, float), float(mission.barrier_s),
                      float(sc.t_arrive), float(sc.safe_distance), float(sc.dt), sc.profile,
-                     source, getattr(sc, "effective_margin", None))
+                     source, getattr(sc, "effective_margin", None), PLANNED)
 
 
 def _read_csv(path: Path) -> np.ndarray:
@@ -99,27 +147,29 @@ def from_export(directory) -> Reference:
     dt = float(doc.get("dt_s", np.median(np.diff(t))))
     pos = np.stack([d[:, 1:4] for d in data], axis=1)
     names = tuple(p["name"] for p in doc.get("phases", ())) or ("flight",)
-    windows, phase = {}, np.zeros(len(t), dtype=np.int64)
-    for idx, p in enumerate(doc.get("phases", ())):
-        k0 = int(round(p["t_start_s"] / dt))
-        k1 = min(int(round(p["t_end_s"] / dt)), len(t) - 1)
-        windows[p["name"]] = (k0, k1)
-        phase[k0:k1 + 1] = idx
-    if not windows:
-        windows = {"flight": (0, len(t) - 1)}
+    windows = {p["name"]: (int(round(p["t_start_s"] / dt)),
+                           min(int(round(p["t_end_s"] / dt)), len(t) - 1))
+               for p in doc.get("phases", ())} or {"flight": (0, len(t) - 1)}
+    phase = _tags(windows, names, len(t))
     hold = windows.get("hold", windows.get("transit", (len(t) - 1, len(t) - 1)))
     barrier = windows["transit"][1] * dt if "transit" in windows else float("nan")
     vehicle = doc.get("vehicle", "point-mass")
     if vehicle not in BUILTIN:
         raise ValueError(f"--export-dir {directory}: vehicle {vehicle!r} is not a built-in "
                          "profile (verify the saved mission with --plan instead)")
+    # the manifest's d_safe_m is the distance certified, d_safe + 2E with a margin E
+    margin = float((doc.get("validation") or {}).get("limits", {}).get("tracking_margin_m")
+                   or doc.get("tracking_margin_m") or 0.0)
+    t_arrive = (doc.get("validation") or {}).get("t_arrive_s")
     return Reference(t, pos, phase, names, windows, pos[hold[0]].copy(), barrier,
-                     float("nan"), float(doc["d_safe_m"]), dt, BUILTIN[vehicle],
-                     str(directory), doc.get("tracking_margin_m"))
+                     float("nan") if t_arrive is None else float(t_arrive),
+                     float(doc["d_safe_m"]) - 2 * margin, dt, BUILTIN[vehicle],
+                     str(directory), margin, EXPORTED)
 
 
-def load_reference(plan=None, export_dir=None) -> Reference:
-    """``--plan MISSION.json`` or ``--export-dir DIR``; ValueError naming the option."""
+def load_reference(plan=None, export_dir=None, reference: str = "flown") -> Reference:
+    """``--plan MISSION.json`` (its ``reference``, :func:`from_mission`) or ``--export-dir
+    DIR``; ValueError naming the option."""
     if export_dir is not None:
         return from_export(export_dir)
     from planner.mission.commands import is_mission_file
@@ -129,4 +179,4 @@ def load_reference(plan=None, export_dir=None) -> Reference:
         raise ValueError(f"--plan {plan}: not a saved mission (make one with planner.solve "
                          "--launch grid --save-plan FILE.json; a plain plan's mid-air "
                          "flight is not verified)")
-    return from_mission(Mission.load(plan), str(plan))
+    return from_mission(Mission.load(plan), str(plan), reference)

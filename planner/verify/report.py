@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["write_outputs", "summary_lines"]
+__all__ = ["write_outputs", "summary_lines", "tight_lines"]
 
 
 def _shade(ax, ref):
@@ -54,8 +54,14 @@ def _figures(out: Path, ref, t, per_step, series) -> None:
 def summary_lines(doc: dict) -> list[str]:
     """The verdict lines (printed and at the top of the report)."""
     worst = doc["worst"]
+    rs = doc.get("reference_separation") or {}
     lines = [f"{doc['n']} UAVs x {doc['trials']} trial(s), airframe {doc['airframe']['name']}, "
-             f"engine {doc['engine']}, wind {doc['wind']}, sim step {doc['sim_dt_s']} s",
+             f"engine {doc['engine']}, wind {doc['wind']}, sim step {doc['sim_dt_s']} s, "
+             f"acceleration feed-forward averaged over {doc.get('feedforward_window', 1)} "
+             "plan step(s)",
+             f"reference flown: {doc.get('reference') or 'unknown'}"
+             + (f"; its own least pair distance {rs['min_m']:.3f} m ("
+                f"{rs['margin_over_d_safe_m']:+.3f} m over d_safe)" if rs else ""),
              f"tracking error: horizontal max {worst['horizontal_max_m']:.3f} m "
              f"(p99 {worst['horizontal_p99_m']:.3f}), vertical max "
              f"{worst['vertical_max_m']:.3f} m (p99 {worst['vertical_p99_m']:.3f})",
@@ -76,12 +82,40 @@ def summary_lines(doc: dict) -> list[str]:
 
 def _phase_table(trial: dict) -> list[str]:
     sep = {r["phase"]: r["min_separation_m"] for r in trial["separation"]["per_phase"]}
+    margin = trial["tracking"].get("margin_m")
+    use = "3-D max / E" if margin else "3-D max [m]"
     rows = ["| phase | horizontal max [m] | horizontal p99 [m] | vertical max [m] | "
-            "vertical p99 [m] | least pair distance [m] |", "|---|---|---|---|---|---|"]
+            f"vertical p99 [m] | {use} | least pair distance [m] |",
+            "|---|---|---|---|---|---|---|"]
     for r in trial["tracking"]["per_phase"]:
+        tot = r.get("total_max_m", float("nan"))
+        used = f"{tot / margin:.2f}" if margin else f"{tot:.3f}"
         rows.append(f"| {r['phase']} | {r['horizontal_max_m']:.3f} | {r['horizontal_p99_m']:.3f}"
-                    f" | {r['vertical_max_m']:.3f} | {r['vertical_p99_m']:.3f} | "
+                    f" | {r['vertical_max_m']:.3f} | {r['vertical_p99_m']:.3f} | {used} | "
                     f"{sep.get(r['phase'], float('nan')):.3f} |")
+    return rows
+
+
+def tight_lines(doc: dict) -> list[str]:
+    """Where the margin was tight (trial 0): the pairs of least flown distance against
+    d_safe, and per phase the largest tracking error against the plan's margin E."""
+    t0 = doc["trials_detail"][0]
+    d_safe = doc["d_safe_m"]
+    rows = [f"Pairs of least distance in continuous time (trial 0; d_safe = {d_safe:g} m; "
+            "reference: the flown reference's distance of the pair then):", "",
+            "| pair | least distance [m] | over d_safe [m] | t [s] | phase | reference [m] |",
+            "|---|---|---|---|---|---|"]
+    rows += [f"| {r['pair'][0]}-{r['pair'][1]} | {r['min_m']:.3f} | {r['slack_m']:+.3f} | "
+             f"{r['at_s']:.2f} | {r['phase']} | {r['reference_m']:.3f} |"
+             for r in t0["separation"].get("tight", ())]
+    margin = t0["tracking"].get("margin_m")
+    worst = max(t0["tracking"]["per_phase"], key=lambda r: r.get("total_max_m", 0.0))
+    rows += ["", f"Largest tracking error: {worst.get('total_max_m', float('nan')):.3f} m "
+             f"(3-D) in {worst['phase']}" + (
+                 f", {worst['total_max_m'] / margin:.2f} of the plan's tracking margin E = "
+                 f"{margin:g} m" if margin else
+                 "; the plan keeps no tracking margin (E = 0): the flown least pair "
+                 "distance rests on the reference's own slack over d_safe")]
     return rows
 
 
@@ -101,10 +135,12 @@ def _markdown(doc: dict) -> str:
     sep = t0["separation"]
     tight = sorted(sep["per_phase"], key=lambda r: r["min_separation_m"])[0]
     text = ["# RotorPy verification", "", f"Plan: `{doc['source']}`", "",
+            f"Reference flown: {doc.get('reference') or 'unknown'}.", "",
             *[f"- {s}" for s in summary_lines(doc)], "",
             f"Tightest phase: **{tight['phase']}** ({tight['min_separation_m']:.3f} m); the "
             f"closest pair UAVs {sep['pair'][0]} and {sep['pair'][1]} at t = {sep['at_s']:.2f} s.",
             "", "Airframe " + doc["airframe"]["why"], "",
+            "## Where the margin was tight", "", *tight_lines(doc), "",
             "## Trial 0 per phase", "", *_phase_table(t0), "",
             "Per-axis audit of the flown trajectory at the plan's step (limits of vehicle "
             f"`{doc['vehicle']}`; the flown vehicle is not rate-limited, so small excesses "
