@@ -91,3 +91,36 @@ def test_tightest_pairs_equal_brute_force(seed):
         assert dist == pytest.approx(brute[(i, j)][0], abs=1e-12)
         assert step == brute[(i, j)][1]
     assert got[0][2] == pytest.approx(sep["min_m"], abs=1e-12)
+
+
+@pytest.mark.slow
+def test_verify_plan_reports_the_flown_reference_and_where_it_was_tight(tmp_path):
+    pytest.importorskip("rotorpy")
+    pytest.importorskip("torch")
+    import json
+
+    from planner.verify.cli import main
+    from planner.verify.metrics import segment_min_distance
+
+    _mission(n=4).save(tmp_path / "m.json")
+    out = tmp_path / "out"
+    assert main(["--plan", str(tmp_path / "m.json"), "--out", str(out), "--sim-dt", "0.02",
+                 "--wind", "constant:4.5,0,0", "--duration", "12"]) == 0
+    doc = json.loads((out / "verify.json").read_text())
+    report = (out / "report.md").read_text()
+    assert doc["reference"].startswith("the flown mission") and doc["reference"] in report
+    assert "## Where the margin was tight" in report
+    data = np.load(out / "trajectories.npz")
+    pos = data["positions"]
+    tight = doc["trials_detail"][0]["separation"]["tight"]
+    assert tight and tight[0]["min_m"] == pytest.approx(doc["worst"]["min_separation_m"])
+    for row in tight:  # each listed distance recomputed pair by pair from the trajectories
+        i, j = row["pair"]
+        d = segment_min_distance(pos[:-1, i], pos[1:, i], pos[:-1, j], pos[1:, j])
+        assert row["min_m"] == pytest.approx(float(d.min()), abs=1e-9)
+        assert row["at_s"] == pytest.approx(float(data["t"][int(d.argmin())]))
+        assert row["slack_m"] == pytest.approx(row["min_m"] - doc["d_safe_m"])
+    # the reference's own least distance is the certified flight's (>= d_safe)
+    assert doc["reference_separation"]["min_m"] >= doc["d_safe_m"]
+    phases = doc["trials_detail"][0]["tracking"]["per_phase"]
+    assert max(p["total_max_m"] for p in phases) == pytest.approx(doc["worst"]["total_max_m"])

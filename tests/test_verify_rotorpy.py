@@ -62,12 +62,17 @@ def test_windy_flight_keeps_d_safe_recomputed_pair_by_pair(windy):
 
 def test_tracking_error_is_against_the_missions_own_reference(windy):
     plan, out, _ = windy
+    from planner.export.timeline import mission_timeline
+    from planner.mission import fly_mission
+
     mission = Mission.load(plan)
-    ref = mission.timed_reference()
+    # the certified flight, as the export writes it (verify --plan flies it)
+    ref = mission_timeline(fly_mission(mission)).xyz
     data = np.load(out / "trajectories.npz")
     pos, t = data["positions"], data["t"]
     every = int(round(mission.scenario.dt / (t[1] - t[0])))
-    err = np.linalg.norm(pos[::every, :, :2] - ref.positions[:, :, :2], axis=-1)
+    assert len(pos[::every]) == len(ref)
+    err = np.linalg.norm(pos[::every, :, :2] - ref[:, :, :2], axis=-1)
     doc = json.loads((out / "verify.json").read_text())
     assert err.max() <= doc["worst"]["horizontal_max_m"] + 1e-12
     assert doc["worst"]["horizontal_max_m"] < 1.0  # a flown mission, not a blow-up

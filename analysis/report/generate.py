@@ -20,8 +20,10 @@ from analysis.report import pages
 from analysis.report.markdown import fill_blocks, stamp_tables
 from analysis.report.stamp import ROOT, current_stamp, read_stamp, write_stamp
 from analysis.report.studies import STUDIES, StudySpec
+from analysis.report.verify_page import verification_blocks
 
-__all__ = ["StudyFailed", "run_study", "run_setup", "render", "readme_blocks", "stale_files", "write_all"]
+__all__ = ["StudyFailed", "run_study", "run_setup", "render", "readme_blocks", "stale_files", "write_all",
+           "doc_pages", "DOC_PAGES"]
 
 
 class StudyFailed(RuntimeError):
@@ -170,22 +172,44 @@ def readme_blocks(runs: Path) -> dict[str, str]:
     return blocks
 
 
-def stale_files(runs: Path, out: Path, readme: Path | None) -> list[Path]:
-    """The pages (and README) that differ from what the stored runs give."""
-    want = render(runs, out)
+#: docs pages beside the results folder whose generated blocks a stored run fills:
+#: file name -> (study, blocks function (folder, figure prefix) -> {name: text})
+DOC_PAGES = {"verification.md": ("verify", verification_blocks)}
+
+
+def doc_pages(runs: Path, out: Path) -> dict[Path, str]:
+    """The docs pages beside ``out`` (:data:`DOC_PAGES`) that exist, with their generated
+    blocks drawn from the stored runs (their tables stamped)."""
+    result = {}
+    for name, (study, blocks) in DOC_PAGES.items():
+        page, folder = Path(out).parent / name, Path(runs) / study
+        if not page.is_file() or not (folder / "stamp.json").is_file():
+            continue
+        line = read_stamp(folder).line()
+        prefix = Path(os.path.relpath(folder, page.parent)).as_posix() + "/"
+        filled = {k: stamp_tables(v, line) for k, v in blocks(folder, prefix).items()}
+        result[page] = fill_blocks(page.read_text(encoding="utf-8"), filled)
+    return result
+
+
+def _wanted(runs: Path, out: Path, readme: Path | None) -> dict[Path, str]:
+    want = {**render(runs, out), **doc_pages(runs, out)}
     if readme is not None:
         want[Path(readme)] = fill_blocks(Path(readme).read_text(encoding="utf-8"),
                                          readme_blocks(runs))
+    return want
+
+
+def stale_files(runs: Path, out: Path, readme: Path | None) -> list[Path]:
+    """The pages (and README) that differ from what the stored runs give."""
+    want = _wanted(runs, out, readme)
     return [p for p, text in want.items()
             if not p.is_file() or p.read_text(encoding="utf-8") != text]
 
 
 def write_all(runs: Path, out: Path, readme: Path | None) -> list[Path]:
-    """Write the pages (and fill README's blocks); the files written."""
-    want = render(runs, out)
-    if readme is not None:
-        want[Path(readme)] = fill_blocks(Path(readme).read_text(encoding="utf-8"),
-                                         readme_blocks(runs))
+    """Write the pages (and fill README's and the docs pages' blocks); the files written."""
+    want = _wanted(runs, out, readme)
     Path(out).mkdir(parents=True, exist_ok=True)
     for path, text in want.items():
         path.write_text(text, encoding="utf-8")

@@ -7,7 +7,7 @@ from __future__ import annotations
 import sys
 import time
 
-__all__ = ["main", "run"]
+__all__ = ["main", "run", "parse_args"]
 
 INSTALL_HINT = ("RotorPy is not installed: pip install -e '.[dynamics]' (RotorPy with its "
                 "batched PyTorch engine)")
@@ -69,6 +69,11 @@ def _parser():
     return p
 
 
+def parse_args(argv: list[str]):
+    """``argv`` parsed as the command line would be (for callers of :func:`run`)."""
+    return _parser().parse_args(argv)
+
+
 def _truncate(ref, seconds):
     import dataclasses
 
@@ -98,8 +103,9 @@ def _worst(trials: list[dict]) -> dict:
     return out
 
 
-def run(args) -> tuple[dict, float]:
-    """Fly and measure (``args`` as parsed); ``(document, seconds of flight computation)``."""
+def run(args, ref=None) -> tuple[dict, float]:
+    """Fly and measure (``args`` as parsed; ``ref``: the reference already read from them,
+    e.g. once for several winds); ``(document, seconds of flight computation)``."""
     import numpy as np
 
     from planner.verify.airframe import HEADROOM, choose_airframe
@@ -113,7 +119,8 @@ def run(args) -> tuple[dict, float]:
     if args.export_dir is not None and args.reference != "flown":
         raise ValueError("--reference planned: only with --plan (an export holds the flown "
                          "trajectory)")
-    ref = load_reference(args.plan, args.export_dir, args.reference)
+    if ref is None:
+        ref = load_reference(args.plan, args.export_dir, args.reference)
     if args.duration is not None:
         ref = _truncate(ref, args.duration)
     if abs(ref.dt / args.sim_dt - round(ref.dt / args.sim_dt)) > 1e-9:
