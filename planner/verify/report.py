@@ -43,6 +43,9 @@ def _figures(out: Path, ref, t, per_step, series) -> None:
     ax.plot(t, series["horizontal"].max(axis=1), lw=1.0, color="C0",
             label="horizontal (worst UAV)")
     ax.plot(t, series["vertical"].max(axis=1), lw=1.0, color="C2", label="vertical (worst UAV)")
+    if ref.margin_m:
+        ax.axhline(ref.margin_m, color="C3", ls="--", lw=1.0,
+                   label=f"tracking margin E = {ref.margin_m:g} m")
     ax.set_xlabel("t [s]")
     ax.set_ylabel("tracking error [m]")
     ax.legend(loc="upper right", fontsize=8)
