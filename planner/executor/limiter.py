@@ -224,6 +224,10 @@ def limit_velocity(pos: np.ndarray, vel: np.ndarray, v_star: np.ndarray, hoverin
         c = np.where(land[..., None], v, c)  # exact: within both limits by construction
     u = _candidate_corridor(c, prof, dt)
     accept = _clears_ground(pos, u, sc)
+    if land is not None and np.any(land):
+        # a landing step ends on its goal and stops there: its corridor is [x, goal], so a
+        # goal at the clearance (a pad on the ground) is not refused for a rounding of x + u
+        accept |= land & (goal[..., 2] >= sc.clearance)
     speed = np.linalg.norm(vel, axis=-1)
     b_vel = _brake(vel, prof)  # braking in line from v_t: f and the current corridor w
     f = vel * (np.maximum(speed - b_vel * dt, 0.0) / np.maximum(speed, 1e-300))[..., None]

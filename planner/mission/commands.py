@@ -23,10 +23,11 @@ def solve_mission(args, plan, site, *, fly: bool):
     flown when ``fly`` (``result`` ``None`` otherwise); ``doc`` its JSON summary."""
     from planner.mission.fly import fly_mission
     from planner.mission.mission import make_mission
+    from planner.mission.pads import launch_label
 
     pads, spacing = site
     mission = make_mission(plan, pads, hold_s=args.hold or 0.0, pad_spacing_m=spacing,
-                           launch=args.launch.label)
+                           launch=launch_label(args.launch, spacing))
     result = fly_mission(mission) if fly else None
     return mission, result, mission_doc(mission, result)
 

@@ -13,8 +13,10 @@ for the whole swarm) from rest to rest:
    least ``2 R_s`` apart, as the slots are;
 2. ``transit`` — takeoff points to the slots, the minimum-sum-of-squares (CAPT) assignment;
 3. ``hold`` — on the slots until ``t_arrive + hold_s`` (at least until the barrier is up);
-4. ``return`` — slots back to the takeoff points, the inverse of the transit assignment;
-5. ``landing`` — vertical descents, all at once, onto the pads.
+4. ``return`` — slots back over the pads, the inverse of the transit assignment, to the
+   return points: the takeoff points, raised with a tracking margin ``E > 0`` where another
+   UAV's return line would pass too close (:mod:`planner.mission.approach`);
+5. ``landing`` — vertical descents, all at once, from the return points onto the pads.
 
 Separation (docs/model.md §12). Climbs and descents are vertical over pads at least ``s >=
 d_safe`` apart, so every pair stays ``>= s`` apart whatever the timing. Transit and return
@@ -42,6 +44,7 @@ flies it through the executor.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -118,6 +121,8 @@ class Mission:
     makespan_bound_s : float, s — no executor has every UAV at rest on a slot sooner from
         rest on the pads (:func:`planner.bounds.makespan.rest_makespan_for`, pads to slots)
     makespan_exact, makespan_method — that bound's labels (as :class:`Plan`'s)
+    return_lift_m : (n,) float, m — UAV ``i``'s return point is its takeoff point raised by
+        this (:func:`planner.mission.approach.return_lift`; ``None``: all 0)
     """
 
     plan: Plan
@@ -132,6 +137,7 @@ class Mission:
     makespan_bound_s: float
     makespan_exact: bool | None = None
     makespan_method: str | None = None
+    return_lift_m: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -149,15 +155,24 @@ class Mission:
         return top
 
     @property
+    def return_points(self) -> np.ndarray:
+        """``(n, 3)`` [m]: where the return ends, over the pads: the takeoff points raised
+        by ``return_lift_m``."""
+        top = self.takeoff_points
+        if self.return_lift_m is not None:
+            top[:, 2] += self.return_lift_m
+        return top
+
+    @property
     def slots(self) -> np.ndarray:
         """``(n, 3)`` [m]: UAV ``i``'s slot (world frame)."""
         return self.plan.layout.slots_world[self.assignment]
 
     def legs(self) -> list[tuple[str, np.ndarray, np.ndarray]]:
         """``(name, starts, goals)`` of each phase of :data:`PHASES`."""
-        pads, top, slots = self.pads, self.takeoff_points, self.slots
+        pads, top, slots, back = self.pads, self.takeoff_points, self.slots, self.return_points
         return [("takeoff", pads, top), ("transit", top, slots), ("hold", slots, slots),
-                ("return", slots, top), ("landing", top, pads)]
+                ("return", slots, back), ("landing", back, pads)]
 
     def reference(self, starts, goals):
         """The straight-line reference of one leg (batch 1)."""
@@ -221,6 +236,8 @@ class Mission:
                        ("makespan_method", self.makespan_method)):
             if v is not None:
                 doc["bounds"][key] = v
+        if self.return_lift_m is not None and np.any(self.return_lift_m):
+            doc["return_lift_m"] = self.return_lift_m.tolist()
         doc["schedule"] = [{"phase": p.name, "start_s": p.start_s, "end_s": p.end_s}
                            for p in self.schedule()]
         return doc
@@ -250,15 +267,23 @@ class Mission:
         if layers.shape != (n,) or layers.dtype.kind not in "iu" or np.any(layers < 0):
             raise ValueError(f"{source}: layers must be {n} integers >= 0")
         saved = doc.get("bounds") or {}
-        return cls(plan, pads, spacing, launch,
-                   _takeoff_altitude(plan.scenario, doc.get("takeoff_altitude_m"), source),
-                   layers.astype(np.int64),
-                   checks.positive(f"{source}: layer_step_m", doc.get("layer_step_m")),
-                   assignment.astype(np.int64),
-                   checks.positive(f"{source}: hold_s", doc.get("hold_s"), allow_zero=True),
-                   checks.positive(f"{source}: makespan_from_ground_s",
-                                   saved.get("makespan_from_ground_s"), allow_zero=True),
-                   saved.get("makespan_exact"), saved.get("makespan_method"))
+        mission = cls(plan, pads, spacing, launch,
+                      _takeoff_altitude(plan.scenario, doc.get("takeoff_altitude_m"), source),
+                      layers.astype(np.int64),
+                      checks.positive(f"{source}: layer_step_m", doc.get("layer_step_m")),
+                      assignment.astype(np.int64),
+                      checks.positive(f"{source}: hold_s", doc.get("hold_s"), allow_zero=True),
+                      checks.positive(f"{source}: makespan_from_ground_s",
+                                      saved.get("makespan_from_ground_s"), allow_zero=True),
+                      saved.get("makespan_exact"), saved.get("makespan_method"))
+        lift = doc.get("return_lift_m")
+        if lift is None:  # not saved: all 0, or a file from before return points
+            lift = _return_lift(mission)
+        else:
+            lift = checks.finite_array(f"{source}: return_lift_m", lift)
+            if lift.shape != (n,) or np.any(lift < 0):
+                raise ValueError(f"{source}: return_lift_m must be {n} lifts >= 0 m")
+        return dataclasses.replace(mission, return_lift_m=lift)
 
     def save(self, path) -> None:
         """Write the mission as JSON (atomically)."""
@@ -281,6 +306,17 @@ def _takeoff_altitude(scenario, value, source: str) -> float:
         raise ValueError(f"{source}: takeoff_altitude_m {h:g} m is below the vehicle's "
                          f"min_takeoff_altitude {lowest:g} m")
     return h
+
+
+def _return_lift(mission: Mission) -> np.ndarray:
+    """The return points' lifts of a mission (module docstring): computed with a tracking
+    margin ``E > 0``; with ``E = 0`` none (the return ends on the takeoff points)."""
+    from planner.mission.approach import approach_clearance, return_lift
+
+    sc = mission.scenario
+    if sc.effective_margin <= 0:
+        return np.zeros(mission.n)
+    return return_lift(mission.slots, mission.takeoff_points, approach_clearance(sc))
 
 
 def make_mission(plan: Plan, pads, *, hold_s: float = 0.0, pad_spacing_m: float,
@@ -311,5 +347,6 @@ def make_mission(plan: Plan, pads, *, hold_s: float = 0.0, pad_spacing_m: float,
     top[:, 2] += h + layers * step
     assignment = min_sum_squares_assignment(top, slots, method="auto").astype(np.int64)
     b = rest_makespan_for(sc, pads, slots)
-    return Mission(plan, pads, spacing, str(launch), h, layers, step, assignment, hold_s,
-                   b.time_s, bool(b.exact), b.method)
+    mission = Mission(plan, pads, spacing, str(launch), h, layers, step, assignment, hold_s,
+                      b.time_s, bool(b.exact), b.method)
+    return dataclasses.replace(mission, return_lift_m=_return_lift(mission))

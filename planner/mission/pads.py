@@ -1,7 +1,8 @@
 """Launch sites: the ground pads a mission takes off from and lands on (docs/model.md §12).
 
 ``--launch grid[:SPACING]`` lays ``n`` pads on a square grid of ``SPACING`` metres (default
-:data:`DEFAULT_SPACING_M` = 3 m) on the ground ``z = 0``, centred below the scenario's start
+:data:`DEFAULT_SPACING_M` = 3 m, or where a tracking margin needs more, the least spacing
+rounded up to 0.1 m: :func:`default_spacing`) on the ground ``z = 0``, centred below the scenario's start
 box (where the paper's mid-air starts are drawn); ``--launch FILE.csv`` reads them from a
 file with a header row naming its columns:
 
@@ -36,7 +37,8 @@ import numpy as np
 from planner.model import checks
 
 __all__ = ["LaunchSpec", "parse_launch", "grid_pads", "read_pads_csv", "check_pads",
-           "launch_pads", "pad_layers", "least_spacing", "DEFAULT_SPACING_M",
+           "launch_pads", "launch_label", "pad_layers", "least_spacing", "default_spacing",
+           "DEFAULT_SPACING_M",
            "GROUND_TOLERANCE_M"]
 
 #: [m] default pad spacing of ``--launch grid`` and the least spacing of a pad file
@@ -54,18 +56,38 @@ def least_spacing(scenario) -> float:
     return scenario.separation + 2 * FILTER_MARGIN_M
 
 
+def default_spacing(scenario) -> float:
+    """[m] The spacing of ``--launch grid`` without one: :data:`DEFAULT_SPACING_M`, or
+    where that is below :func:`least_spacing` (a tracking margin ``E >= 0.5 m`` with the
+    default ``d_safe``), the least spacing rounded up to 0.1 m."""
+    least = least_spacing(scenario)
+    if DEFAULT_SPACING_M >= least:
+        return DEFAULT_SPACING_M
+    return math.ceil(least * 10 - 1e-9) / 10
+
+
 @dataclass(frozen=True)
 class LaunchSpec:
-    """A parsed ``--launch`` value: ``kind`` ``"grid"`` (with ``spacing``) or ``"file"``
-    (with ``path``)."""
+    """A parsed ``--launch`` value: ``kind`` ``"grid"`` (with ``spacing``; ``None``: the
+    scenario's :func:`default_spacing`) or ``"file"`` (with ``path``)."""
 
     kind: str
-    spacing: float = DEFAULT_SPACING_M
+    spacing: float | None = None
     path: str | None = None
 
     @property
     def label(self) -> str:
-        return f"grid:{self.spacing:g}" if self.kind == "grid" else str(self.path)
+        """``grid:SPACING`` (``grid:3`` where the spacing is the scenario's default) or the
+        file's path; :func:`launch_label` names the spacing a scenario gives."""
+        if self.kind != "grid":
+            return str(self.path)
+        return f"grid:{DEFAULT_SPACING_M if self.spacing is None else self.spacing:g}"
+
+
+def launch_label(spec: LaunchSpec, spacing: float) -> str:
+    """The label of a launch site laid with ``spacing`` (the one :func:`launch_pads`
+    returned): ``grid:SPACING`` or the file's path."""
+    return f"grid:{spacing:g}" if spec.kind == "grid" else str(spec.path)
 
 
 def parse_launch(text: str) -> LaunchSpec:
@@ -201,7 +223,8 @@ def launch_pads(spec: LaunchSpec, scenario, n: int, origin=None) -> tuple[np.nda
         raise ValueError(f"--launch: UAVs start and land on the ground, but the scenario's "
                          f"ground_clearance is {scenario.ground_clearance:g} m (must be 0)")
     if spec.kind == "grid":
-        return check_pads(grid_pads(scenario, n, spec.spacing), n, spec.spacing), spec.spacing
+        spacing = default_spacing(scenario) if spec.spacing is None else spec.spacing
+        return check_pads(grid_pads(scenario, n, spacing), n, spacing), spacing
     spacing = max(DEFAULT_SPACING_M, least_spacing(scenario))
     return check_pads(read_pads_csv(spec.path, origin), n, spacing,
                       source=f"--launch {spec.path}"), spacing
