@@ -4,7 +4,15 @@ The slow tier holds what needs minutes or outside programs: the notebooks, the D
 clusters, the headless-Chromium view and the planner at N >= 2000. Whole files are listed in
 :data:`SLOW_FILES`, single tests in :data:`SLOW_TESTS` (the name before any ``[...]``), each
 with why it is slow.
+
+On several cores (pytest-xdist), the controller starts one background process that loads the
+compiled executor kernel, compiling it on a machine where numba's cache is empty; the
+workers' own loads wait for it (``planner.executor.compiled.compile_lock``) instead of each
+compiling the same kernel while the other core could be running tests.
 """
+
+import subprocess
+import sys
 
 import matplotlib
 import pytest
@@ -45,3 +53,22 @@ def pytest_collection_modifyitems(config, items):
         name = item.originalname if hasattr(item, "originalname") else item.name
         if item.path.name in SLOW_FILES or name in SLOW_TESTS or item.name in SLOW_CASES:
             item.add_marker(pytest.mark.slow)
+
+
+_WARM_UP = "from planner.executor.compiled import warm_up; warm_up()"
+_background = []
+
+
+def pytest_configure(config):
+    distributed = getattr(config.option, "dist", "no") != "no"
+    if distributed and not hasattr(config, "workerinput"):  # the xdist controller
+        _background.append(subprocess.Popen([sys.executable, "-c", _WARM_UP],
+                                            stdout=subprocess.DEVNULL,
+                                            stderr=subprocess.DEVNULL))
+
+
+def pytest_unconfigure(config):
+    for proc in _background:
+        if proc.poll() is None:
+            proc.terminate()
+        proc.wait()

@@ -19,7 +19,8 @@ what else a run asks for.
 
 numba is imported only when a kernel runs (the first call of :func:`fly_hybrid` or
 :func:`step_hybrid`); the machine code is cached on disk (``cache=True``), so only the first
-process on a machine compiles. This package imports nothing of
+process on a machine compiles (and processes that start together wait for it:
+:mod:`~.compiled.compile_lock`). This package imports nothing of
 :mod:`planner.executor.engine` (the engine imports it).
 """
 
@@ -56,6 +57,7 @@ def warm_up() -> None:
         return
     _warm = True
     from planner.executor.compiled import hybrid
+    from planner.executor.compiled.compile_lock import compile_lock
 
     n, m = 2, 1
     f2, i1 = np.zeros((n, 3)), np.zeros(n, np.int64)
@@ -64,7 +66,8 @@ def warm_up() -> None:
     inputs = lay.Inputs(f2.copy(), np.zeros((m, 3)), np.zeros((1, n, 3)))
     params = lay.Params(np.zeros(lay.N_FLOAT), np.zeros(lay.N_INT, np.int64))
     tally = lay.Tally(np.zeros(lay.N_COUNTS, np.int64), np.zeros(lay.N_EXTREMES))
-    hybrid.advance(trial, inputs, params, tally, 1, 0, np.empty((0, n, 3)))
+    with compile_lock(hybrid.SOURCE_DIGEST):  # one process on the machine compiles
+        hybrid.advance(trial, inputs, params, tally, 1, 0, np.empty((0, n, 3)))
 
 def unsupported(bound, *, slots, reference, sparse: bool) -> str | None:
     """Why the compiled kernel cannot fly this run (``None``: it can).

@@ -17,10 +17,14 @@ Each stage is a function named after its numpy counterpart::
 Same equations in the same order as the numpy code, on direct coordinate differences instead
 of Gram-matrix products, so the two agree to rounding (``tests/test_kernels.py``).
 
-Every stage is inlined into :func:`advance` (``inline="always"``), and so are the helpers of
-:mod:`~planner.executor.compiled.kinematics`: numba's reference-count pruning stops at a call
-it does not inline, and each array passed to a stage is then counted in and out at every
-step. The scalar per-pair helpers take no arrays at all.
+Every stage is inlined into :func:`advance` by numba (``inline="always"``), and so is every
+helper that takes an array: numba's reference-count pruning stops at a call it does not
+inline, and each array passed to a stage is then counted in and out at every step. The
+helpers that take and return scalars only (``norm``, ``clamp``, ``brake_rate``,
+``segment_min`` ...) are not inlined by numba: LLVM inlines them when it links the kernel,
+no array is counted for them, and numba's own inlining of them (a copy of their typed IR at
+every call site) cost a third of the kernel's compile time (78 s of CPU against 50 s) for
+2-3 % of its speed per trial (N = 15 to 100, measured in alternating processes).
 
 Everything the kernel changes is an array argument, changed in place (the records of
 :mod:`planner.executor.compiled.layout`), so :func:`advance` can be called for one step from

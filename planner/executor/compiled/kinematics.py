@@ -2,8 +2,9 @@
 :mod:`planner.executor.axes` for one UAV or one pair (braking length, stop speed, the
 a_max / v_max clamp and the per-axis clamp, the braking rate of a direction, corridors and
 the least distance of two segments), called by the stages of
-:mod:`planner.executor.compiled.law` and :mod:`planner.executor.compiled.limiter` (inlined
-into them, see :mod:`planner.executor.compiled.hybrid`).
+:mod:`planner.executor.compiled.law` and :mod:`planner.executor.compiled.limiter`. The ones
+that take arrays are inlined into their callers by numba; the purely scalar ones are left to
+LLVM (see :mod:`planner.executor.compiled.hybrid`).
 """
 
 from __future__ import annotations
@@ -16,12 +17,12 @@ __all__ = ["norm", "braking_length", "stop_speed", "clamp", "clamp_axes", "withi
            "brake_rate", "brake_of", "candidate_corridor", "segment_distance", "conflict"]
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def norm(x, y, z):
     return math.sqrt(x * x + y * y + z * z)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def braking_length(s, brake, dt):
     """:func:`planner.executor.limiter.braking_length`."""
     q = brake * dt
@@ -29,7 +30,7 @@ def braking_length(s, brake, dt):
     return dt * (m * s - q * m * (m + 1) / 2)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def stop_speed(d, brake, dt):
     """:func:`planner.executor.limiter.stop_speed`."""
     d = max(d, 0.0)
@@ -40,7 +41,7 @@ def stop_speed(d, brake, dt):
     return (d / dt + q * m * (m + 1) / 2) / (m + 1)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def clamp(vx, vy, vz, wx, wy, wz, a_max, v_max, dt):
     """:func:`planner.executor.limiter.clamp_velocity` of ``v`` toward ``w``."""
     dx, dy, dz = wx - vx, wy - vy, wz - vz
@@ -50,7 +51,7 @@ def clamp(vx, vy, vz, wx, wy, wz, a_max, v_max, dt):
     return ox * k, oy * k, oz * k
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def clamp_axes(vx, vy, vz, wx, wy, wz, a_xy, a_up, a_down, v_xy, v_up, v_down, dt):
     """:func:`planner.executor.axes.clamp_per_axis` of ``v`` toward ``w``."""
     dx, dy, dz = wx - vx, wy - vy, wz - vz
@@ -68,7 +69,7 @@ def within_axes(x, y, z, radius, low, high):
     return math.hypot(x, y) <= radius * up and z <= high * up and z >= low * up
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def brake_rate(vx, vy, vz, a_xy, a_up, a_down):
     """:func:`planner.executor.axes.brake_rate` of the velocity ``v``."""
     s = norm(vx, vy, vz)
@@ -84,7 +85,7 @@ def brake_rate(vx, vy, vz, a_xy, a_up, a_down):
     return b
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def brake_of(vx, vy, vz, iso, a_max, a_up, a_down):
     """The rate of braking in line from ``v``: ``a_max`` if ``iso``, else :func:`brake_rate`
     (:func:`planner.executor.limiter._brake`)."""

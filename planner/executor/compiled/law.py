@@ -86,7 +86,7 @@ def attraction(pos, target, status, fp, ip, fl):
         nearest[i], near_d[i] = i, np.inf
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def pair_geometry(raw, dx, dy, dz, tx, ty, tz, d_floor):
     """A pair's clamped distance ``d``, ``1 / d`` and unit direction from its distance ``raw``
     and difference ``(dx, dy, dz)``, or the direction of the tie-break difference ``(tx, ty,
@@ -106,7 +106,7 @@ def pair_geometry(raw, dx, dy, dz, tx, ty, tz, d_floor):
     return d, inv, hx, hy, hz
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def repulsion_magnitude(d, inv, r, inv_r, k_rep):
     """The improved repulsion's magnitude at ``d`` from a source of range ``r``
     (``fields.repulsion_improved``)."""

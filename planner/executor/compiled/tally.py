@@ -26,7 +26,7 @@ from planner.executor.compiled.layout import (ACCEL_DOWN, ACCEL_UP, ACCEL_XY, CL
 __all__ = ["tally_step", "audit_step", "axis_step"]
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def segment_min(r0x, r0y, r0z, drx, dry, drz, d0):
     """Least distance of a pair over the straight step (difference ``r0`` and distance ``d0``
     at its start, ``r0 + dr`` at its end), and its distance at the end
