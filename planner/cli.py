@@ -21,7 +21,8 @@ from pathlib import Path
 from typing import Callable
 
 __all__ = ["UsageError", "Parser", "HelpFormatter", "run_main", "positive_int", "nonnegative_int",
-           "positive_float", "nonnegative_float", "add_scenario_option", "add_force_option",
+           "positive_float", "nonnegative_float", "ranged_float", "add_scenario_option",
+           "add_force_option",
            "add_vehicle_option", "vehicle_arg", "scenario_from", "with_margin", "output_path",
            "emit"]
 
@@ -133,6 +134,21 @@ def nonnegative_float(text: str) -> float:
     if not math.isfinite(value) or value < 0:
         raise argparse.ArgumentTypeError(f"must be finite and >= 0, got {text!r}")
     return value
+
+
+def ranged_float(low: float, high: float, *, low_open: bool = False) -> Callable[[str], float]:
+    """argparse type: a finite real in ``[low, high]`` (``(low, high]`` with ``low_open``)."""
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except (TypeError, ValueError):
+            raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+        above = value > low if low_open else value >= low
+        if not (math.isfinite(value) and above and value <= high):
+            raise argparse.ArgumentTypeError(
+                f"must lie in {'(' if low_open else '['}{low:g}, {high:g}], got {text!r}")
+        return value
+    return parse
 
 
 def distinct_list(text: str, what: str, parse, *, allow_empty: bool = False) -> tuple:

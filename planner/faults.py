@@ -116,6 +116,8 @@ def parse_loss(text: str) -> LossModel:
         if what.endswith("%"):
             return LossModel(t, rate=float(what[:-1]) / 100.0)
         k = float(what)
+        if not abs(k) < 2**31:  # inf, 1e400 (inf too), 1e308: no count of UAVs
+            raise ValueError(f"the loss count {what!r} is not a number of UAVs")
         if k != int(k):
             raise ValueError
         return LossModel(t, count=int(k))

@@ -4,15 +4,20 @@ and the resource guards)."""
 
 from __future__ import annotations
 
+import math
 import re
 
 from planner.cli import (Parser, UsageError, add_force_option, add_scenario_option,
                          add_vehicle_option, nonnegative_float, nonnegative_int, output_path,
-                         positive_float, positive_int)
+                         positive_float, positive_int, ranged_float)
 from planner.export.mavlink import ALTITUDE_FRAMES, FIRMWARES
+from planner.model.admissible import COORD_MAX_M
 
 __all__ = ["METHODS", "build_parser", "origin_arg", "launch_arg", "negative_origin",
            "checked_outputs", "checked_work"]
+
+#: [m] the widest a --launch grid may span (a 3-UAV mission from pads 10 km apart takes 0.6 GB)
+PAD_EXTENT_MAX_M = 1e4
 
 #: The layout methods, in the order computed (:class:`planner.layouts.base.Method` values).
 METHODS = ("grid", "hex", "compact", "capture")
@@ -76,7 +81,8 @@ def build_parser() -> Parser:
                    help="with --export: 'relative' (default) writes altitudes above each "
                         "UAV's home (MAV_FRAME_GLOBAL_RELATIVE_ALT), 'amsl' absolute ones in "
                         "the datum of --origin ALT (MAV_FRAME_GLOBAL)")
-    p.add_argument("--ceiling", metavar="M", type=positive_float, default=None,
+    p.add_argument("--ceiling", metavar="M", type=ranged_float(0.0, COORD_MAX_M, low_open=True),
+                   default=None,
                    help="with --export: the highest altitude [m above the ground] the "
                         "report accepts (default: not checked)")
     p.add_argument("--html", metavar="FILE.html", default=None,
@@ -102,11 +108,12 @@ def build_parser() -> Parser:
 
 def add_show_scale_option(p) -> None:
     """``--show-scale S`` of the Crazyswarm2 files (:mod:`planner.export.crazyswarm`)."""
-    p.add_argument("--show-scale", metavar="S", type=positive_float, default=None,
+    p.add_argument("--show-scale", metavar="S", type=ranged_float(1e-3, 1e3), default=None,
                    help="with --export: scale of the Crazyswarm2 trajectories in "
                         "DIR/crazyswarm2/ for an indoor volume: positions S (p - c) about the "
                         "mission's horizontal centre c on the floor, times sqrt(S) t (the "
-                        "plan's accelerations, speeds times sqrt(S)); default 1. show.skyc "
+                        "plan's accelerations, speeds times sqrt(S)), S in [0.001, 1000]; "
+                        "default 1. show.skyc "
                         "is always full size")
 
 
@@ -191,10 +198,20 @@ def checked_work(args, sc) -> None:
     from planner.model import checks
     from planner.resources import check_layout_size, check_run, check_work
 
+    from planner.model.admissible import STEPS_MAX
     try:
         checks.sigma("sigma", args.sigma, sc.safety_radius)
-    except ValueError as exc:
-        raise UsageError(f"--{exc}") from None
+    except ValueError as exc:  # the scenario's R_s may be what is off, not --sigma
+        raise UsageError(f"--{exc} (R_s = the scenario's safety_radius {sc.safety_radius:g} m; "
+                         "--sigma is 5 m when not given)") from None
+    if args.hold is not None and (sc.t_arrive + args.hold) / sc.dt > STEPS_MAX:
+        raise UsageError(f"--hold {args.hold:g} s: the mission until t_arrive + hold would "
+                         f"be over {STEPS_MAX:g} control steps of dt = {sc.dt:g} s")
+    spacing = getattr(args.launch, "spacing", None)
+    if spacing is not None and spacing * (math.ceil(math.sqrt(args.n)) - 1) > PAD_EXTENT_MAX_M:
+        raise UsageError(f"--launch grid:{spacing:g}: {args.n} pads at that spacing span over "
+                         f"{PAD_EXTENT_MAX_M:g} m (a launch site, not a region: the missions "
+                         "from pads that far apart would not fit in memory)")
     check_layout_size(args.n, args.method or METHODS, force=args.force)
     if args.simulate:  # memory of one batch; work of every batch (online + each layout)
         from baselines.registry import make_law

@@ -21,7 +21,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Origin", "parse_origin", "enu_to_geodetic", "geodetic_to_enu"]
+__all__ = ["Origin", "parse_origin", "enu_to_geodetic", "geodetic_to_enu", "ALT_MIN_M",
+           "ALT_MAX_M"]
+
+#: [m] the range of an origin's altitude: the deepest ocean trench to the Karman line
+ALT_MIN_M, ALT_MAX_M = -11000.0, 100000.0
 
 
 @dataclass(frozen=True)
@@ -46,6 +50,9 @@ class Origin:
             raise ValueError(f"origin latitude must be in [-90, 90] deg, got {self.lat:g}")
         if not -180.0 <= self.lon <= 180.0:
             raise ValueError(f"origin longitude must be in [-180, 180] deg, got {self.lon:g}")
+        if not ALT_MIN_M <= self.alt <= ALT_MAX_M:  # the deepest trench to the Karman line
+            raise ValueError(f"origin altitude must be in [{ALT_MIN_M:g}, {ALT_MAX_M:g}] m, "
+                             f"got {self.alt:g}")
 
     def to_dict(self) -> dict:
         return {"lat_deg": self.lat, "lon_deg": self.lon, "alt_m": self.alt,

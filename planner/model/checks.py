@@ -64,9 +64,13 @@ def real(name: str, value) -> float:
     """``value`` as a finite ``float``; ``bool``, strings and NaN/inf are rejected."""
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
         raise ValueError(f"{name} must be a real number, got {value!r}")
-    v = float(value)
+    try:
+        v = float(value)
+    except OverflowError:  # an int beyond float64 (10**400)
+        v = math.inf
     if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {value!r}")
+        shown = repr(value) if len(repr(value)) < 40 else f"{repr(value)[:12]}... (beyond float64)"
+        raise ValueError(f"{name} must be finite, got {shown}")
     return v
 
 
@@ -96,6 +100,8 @@ def finite_array(name: str, value, shape_tail: tuple[int, ...] | None = None) ->
         raise ValueError(f"{name} must be numeric, got {value!r}")
     try:
         arr = np.asarray(value, dtype=float)
+    except OverflowError:  # an int beyond float64
+        raise ValueError(f"{name} must be finite, got a number beyond float64") from None
     except (TypeError, ValueError):
         raise ValueError(f"{name} must be numeric, got {value!r}") from None
     if shape_tail is not None and (arr.ndim < len(shape_tail)

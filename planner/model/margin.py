@@ -34,6 +34,7 @@ import dataclasses
 import numpy as np
 
 from planner.model import checks
+from planner.model.admissible import COORD_MAX_M
 from planner.model.vehicle import VehicleProfile
 
 __all__ = ["TrackingMargin", "check_margin", "check_scenario", "pad_contact_scenario",
@@ -46,8 +47,9 @@ SLOT_SLACK_M = 2e-6
 
 
 def check_margin(name: str, value) -> float:
-    """A tracking margin [m]: a finite real ``>= 0`` (``ValueError`` naming ``name``)."""
-    return checks.positive(name, value, allow_zero=True)
+    """A tracking margin [m]: a finite real in ``[0, COORD_MAX_M]`` (``ValueError`` naming
+    ``name``; :mod:`planner.model.admissible`)."""
+    return checks.in_range(name, value, 0.0, COORD_MAX_M)
 
 
 class TrackingMargin:

@@ -25,7 +25,7 @@ from functools import cached_property
 
 import numpy as np
 
-from planner.model import checks
+from planner.model import admissible, checks
 from planner.model.margin import TrackingMargin, check_margin, check_scenario, rederived
 from planner.model.vehicle import (VehicleProfile, point_mass, profile_from_dict,
                                    scalar_bounds)
@@ -97,6 +97,7 @@ class Scenario(TrackingMargin):
         object.__setattr__(self, "arrive_speed_tolerance",
                            checks.positive("arrive_speed_tolerance",
                                            self.arrive_speed_tolerance))
+        admissible.check_fields(self)  # ranges before any arithmetic on the fields
         if self.start_low[2] < self.ground_clearance:
             raise ValueError(f"start_low z must be >= ground_clearance "
                              f"({self.ground_clearance} m above the ground z = 0), "
@@ -130,6 +131,7 @@ class Scenario(TrackingMargin):
             raise ValueError("collide_distance must be <= safe_distance")
         self._check_vehicle()
         check_scenario(self)
+        admissible.check_derived(self, length)
 
     def _check_vehicle(self) -> None:
         """With a vehicle, ``v_max`` and ``a_max`` are its bounds (``scalar_bounds``)."""
@@ -292,21 +294,19 @@ class Scenario(TrackingMargin):
                                      for k, v in asdict(self).items()})
 
     @classmethod
-    def from_dict(cls, d: dict, *, source: str = "scenario") -> "Scenario":
-        """Inverse of :meth:`to_dict`: the derived keys it adds are ignored; any other key
-        that is not a field is an error naming the key and ``source``."""
-        names = set(cls.__dataclass_fields__)
-        unknown = sorted(set(d) - names - _DERIVED)
-        if unknown:
-            raise ValueError(f"{source}: unknown scenario key {unknown[0]!r} "
-                             f"(keys are the Scenario fields: {', '.join(sorted(names))})")
-        fields = {k: v for k, v in d.items() if k in names}
+    def from_dict(cls, d: dict, *, source: str = "scenario", derived: bool = True) -> "Scenario":
+        """Inverse of :meth:`to_dict`: the derived keys it adds must be what the fields give
+        (refused outright without ``derived``); any other key that is not a field is an
+        error naming the key and ``source`` (:func:`~planner.model.admissible.split_keys`)."""
+        fields, given = admissible.split_keys(d, _FIELDS, source, derived=derived)
         if fields.get("vehicle") is not None:
             fields["vehicle"] = profile_from_dict(fields["vehicle"], source=f"{source} [vehicle]")
         try:
-            return cls(**fields)
+            sc = cls(**fields)
         except ValueError as exc:
             raise ValueError(f"{source}: {exc}") from None
+        admissible.check_derived_keys(sc, given, source)
+        return sc
 
     @classmethod
     def scaled(cls, n: int, base: "Scenario | None" = None, *, reference_n: int = 25,
@@ -377,9 +377,6 @@ def _checked_init(self, *args, **kwargs):
 
 Scenario.__init__ = _checked_init
 
-#: Keys :meth:`Scenario.to_dict` adds to the fields.
-_DERIVED = frozenset({"t1", "normal", "u_x", "u_y", "t_arrive", "arrive_steps"})
-
 
 def load_scenario(path) -> Scenario:
     """A :class:`Scenario` from a TOML file whose keys are ``Scenario`` field names (a
@@ -396,4 +393,4 @@ def load_scenario(path) -> Scenario:
     from planner.model.files import scenario_document
 
     path, doc = scenario_document(path)
-    return Scenario.from_dict(doc, source=str(path))
+    return Scenario.from_dict(doc, source=str(path), derived=path.suffix == ".json")
