@@ -50,8 +50,10 @@ nav:
       - Sensitivity: results/sensitivity.md
       - UAV loss: results/faults.md
       - Speed: results/bench.md
+      - RotorPy verification: results/verify.md
       - Start-up and set-up: results/setup.md
   - Flight stack: flight-stack.md
+  - Verification: verification.md
   - Clusters (Dask): clusters.md
   - Code and conventions: architecture.md
   - CLI reference: cli.md

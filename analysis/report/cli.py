@@ -9,7 +9,8 @@ from pathlib import Path
 from planner.cli import Parser, UsageError, run_main
 
 DEFAULT_OUT = Path("docs/results")
-STUDY_NAMES = ("table1", "compare", "safety", "sensitivity", "faults", "bench", "setup")
+STUDY_NAMES = ("table1", "compare", "safety", "sensitivity", "faults", "bench", "verify",
+               "setup")
 
 
 def _studies(text: str) -> list[str]:

@@ -22,6 +22,8 @@ COMMANDS = {
     "analysis.records_check": "the compact layout against the circle-packing records",
     "analysis.nlp_scale": "time and quality of the layout NLPs over N",
     "analysis.figures.coverage_time": "coverage over time against its bound",
+    "analysis.report.verify_study": "the verification page's RotorPy flights of the default "
+                                    "ground missions",
     "analysis.report": "regenerates the results pages and README's numbers",
 }
 

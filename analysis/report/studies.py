@@ -8,7 +8,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-from analysis.report import pages
+from analysis.report import pages, verify_page
 
 __all__ = ["StudySpec", "STUDIES", "by_name"]
 
@@ -56,6 +56,12 @@ STUDIES = (
     StudySpec("bench", "Speed", "analysis.bench", ("--no-progress",),
               ("--no-progress", "--max-n", "25", "--repeat", "1"), ("bench.json",),
               pages.bench, json_out="bench.json"),
+    StudySpec("verify", "RotorPy verification", "analysis.report.verify_study",
+              ("--no-progress",),
+              ("--no-progress", "--n", "3", "--method", "hex", "--vehicle", "px4-multicopter",
+               "--wind", "none", "--wind", "constant:4.5,0,0", "--duration", "4",
+               "--sim-dt", "0.02"),
+              ("verify_study.json", "separation.png", "tracking.png"), verify_page.verify),
 )
 
 

@@ -4,8 +4,8 @@ verification page (docs/verification.md).
 For every vehicle profile (``--vehicle``, repeatable; default the built-ins RotorPy can fly):
 the default ground mission of ``--n`` UAVs (``planner.solve --n N --vehicle V --launch grid
 --method compact --save-plan``, the compact layout the defaults save), flown once behind the
-safety filter (the certified flight ``--export`` writes, :func:`planner.verify.reference.
-from_mission`), then flown through RotorPy by ``planner.verify`` in every ``--wind``
+safety filter (the certified flight ``--export`` writes, ``planner.verify.reference.
+from_mission``), then flown through RotorPy by ``planner.verify`` in every ``--wind``
 (repeatable; default none, constant 4.5 m/s and 5 m/s along x), one trial each. Writes
 ``DIR/verify_study.json`` (one row per flight: the worst tracking errors, separation, the
 tightest pairs, the errors per phase, the barrier against the threat, the computation time)
