@@ -26,7 +26,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from planner.executor.laws import BoundLaw, StepContext
 from planner.executor.neighbors import SparseGeometry
@@ -108,6 +107,8 @@ class BoundPSO(BoundLaw):
         # gbest_i: the pbest_j nearest UAV i's own target (a k-d tree per trial on the
         # sparse path, no (n, n) array)
         if isinstance(ctx.geom, SparseGeometry):
+            from scipy.spatial import cKDTree  # the sparse path only
+
             j = np.stack([cKDTree(pb).query(tg)[1] for pb, tg in zip(pbest, ctx.target)])
         else:
             d = np.linalg.norm(pbest[:, None, :, :] - ctx.target[:, :, None, :], axis=-1)

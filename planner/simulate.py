@@ -76,7 +76,7 @@ def simulate(scenario, algorithm: str, n: int, trials: int, seed: int, *,
     layouts (``algorithm`` ``None`` or a planned one), or, with ``algorithm="hybrid"``, by
     the hybrid law straight to the assigned slots.
     """
-    from analysis.experiment.runner import simulate_chunk
+    from analysis.experiment.chunks import simulate_chunk
     from analysis.metrics import run_metrics
     from baselines.registry import Algorithm, make_law, parse_algorithm
 
@@ -97,13 +97,14 @@ def simulate(scenario, algorithm: str, n: int, trials: int, seed: int, *,
     return result, run_metrics(result)
 
 
-def start_up(scenario, algorithm: str | None, n: int, *, planned: bool) -> float:
+def start_up(scenario, algorithm: str | None, n: int, *, planned: bool, since=None) -> float:
     """The one-off start-up of a run, done and timed before its trials [s]: the modules a
     run imports and, where the run flies the compiled kernel, loading it (compiling it the
     first time on a machine; :func:`planner.executor.compiled.warm_up`). It draws from no
-    trial's generator, so the trials after it are the same."""
-    t0 = time.perf_counter()
-    import analysis.experiment.runner  # noqa: F401  (the imports a run makes)
+    trial's generator, so the trials after it are the same. ``since``: the command's start
+    (a ``time.perf_counter()``), so that what it imported and checked before counts too."""
+    t0 = time.perf_counter() if since is None else since
+    import analysis.experiment.chunks  # noqa: F401  (the imports a run makes)
     import analysis.metrics  # noqa: F401
     from baselines.registry import make_law
     from planner.executor.engine import uses_compiled
@@ -140,8 +141,8 @@ def format_table(doc: dict) -> str:
 
         lines += axis_lines(doc["axis_audit"])
     if doc.get("startup_s") is not None:
-        lines.append(f"start-up, once (imports; for a compiled run, loading the kernel): "
-                     f"{doc['startup_s']:.2f} s")
+        lines.append(f"start-up, once (the command's imports and checks; for a compiled run, "
+                     f"loading the kernel): {doc['startup_s']:.2f} s")
     lines.append(f"wall time per trial: {doc['wall_s_per_trial'] * 1e3:.1f} ms")
     return "\n".join(lines)
 
@@ -194,7 +195,8 @@ def _parser() -> Parser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    return run_main(_parser(), _main, argv)
+    started = time.perf_counter()  # the start-up it prints counts from here
+    return run_main(_parser(), lambda args: _main(args, started), argv)
 
 
 def _inputs(args):
@@ -246,7 +248,7 @@ def _check_resources(args, scenario, n: int) -> None:
               steps_option="--horizon")
 
 
-def _main(args) -> int:
+def _main(args, started: float | None = None) -> int:
     output_path("--json", args.json)
     output_path("--plot", args.plot, figure=True)
     if args.save_trajectory == "-":
@@ -271,11 +273,11 @@ def _main(args) -> int:
                          "planned algorithm, the default) or by the hybrid law")
     _check_resources(args, scenario, n)
     if args.lose is not None:
-        return _simulate_loss(args, scenario, n, seed, algorithm)
+        return _simulate_loss(args, scenario, n, seed, algorithm, started)
     if args.sigma != 5.0:
         raise UsageError("--sigma is read only with --lose (the capture of the survivors' "
                          "barrier)")
-    startup = start_up(scenario, algorithm, n, planned=slots is not None)
+    startup = start_up(scenario, algorithm, n, planned=slots is not None, since=started)
     t0 = time.perf_counter()
     result, metrics = simulate(scenario, algorithm, n, args.trials, seed,
                                horizon_s=args.horizon,
@@ -335,7 +337,7 @@ def _fly_mission(args) -> int:
     return 0
 
 
-def _simulate_loss(args, scenario, n: int, seed: int, algorithm) -> int:
+def _simulate_loss(args, scenario, n: int, seed: int, algorithm, started=None) -> int:
     """``--lose``: the planned flight with the loss and the survivors' re-plan."""
     import numpy as np
 
@@ -370,7 +372,7 @@ def _simulate_loss(args, scenario, n: int, seed: int, algorithm) -> int:
         layout = build_layout(scenario, (algorithm or "planned-hex").removeprefix("planned-"),
                               n, seed=seed)
     label = f"planned {layout.method.value}, lose {args.lose}"
-    startup = start_up(scenario, algorithm, n, planned=True)
+    startup = start_up(scenario, algorithm, n, planned=True, since=started)
     t0 = time.perf_counter()
     if loss.rate is None:
         results = [fly_with_loss(scenario, layout, trial_rngs(seed, n, args.trials), loss,

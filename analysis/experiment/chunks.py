@@ -13,16 +13,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
-from analysis.experiment.layout_cache import layout_slots
 from analysis.metrics import run_metrics
 from baselines.registry import Algorithm, make_law, parse_algorithm
 from planner.executor.engine import RunResult, run
 from planner.model import checks
 from planner.model.rng import trial_rngs
 from planner.model.scenario import Scenario
-from planner.plans import fly_plan
 
 __all__ = ["KEY_COLUMNS", "TIMING_COLUMNS", "ChunkRun", "ChunkTask", "simulate_chunk",
            "chunk_rows", "run_chunk"]
@@ -65,6 +62,11 @@ def simulate_chunk(algorithm: Algorithm | str, scenario: Scenario, n: int, seed:
     if not algorithm.planned:
         return ChunkRun(run(scenario, n, rngs, law=law, record=record, horizon_s=horizon_s),
                         np.zeros(len(rngs)))
+    # here, not at load: a two-phase run needs neither pandas (the layout cache's store) nor
+    # the assignment solvers (scipy.spatial) of a planned one
+    from analysis.experiment.layout_cache import layout_slots
+    from planner.plans import fly_plan
+
     if slots is None:
         slots, _ = layout_slots(algorithm, scenario, n, seed)
     result, assign_s = fly_plan(scenario, slots, rngs, law=law, record=record, n=n,
@@ -75,6 +77,8 @@ def simulate_chunk(algorithm: Algorithm | str, scenario: Scenario, n: int, seed:
 def chunk_rows(algorithm: Algorithm, n: int, seed: int, start: int, stop: int,
                chunk: ChunkRun, layout_s: float) -> pd.DataFrame:
     """The rows of a simulated chunk: :data:`KEY_COLUMNS`, every metric, the timings."""
+    import pandas as pd
+
     trials = np.arange(start, stop)
     df = pd.DataFrame({
         "algorithm": algorithm.value,

@@ -44,7 +44,6 @@ from __future__ import annotations
 from itertools import chain
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from planner.executor.sparse_geometry import SparseGeometry
 from planner.model import checks
@@ -135,6 +134,8 @@ class PairCache:
         """Rebuild ``trials`` at ``pos`` with lists of ``max(radius_b, cutoff) + margin``."""
         if self._ref is None:
             self._ref = pos.copy()
+        from scipy.spatial import cKDTree  # here: the dense path never loads scipy.spatial
+
         radius = np.broadcast_to(np.asarray(radius, dtype=float), (self.batch,))
         n = self.n
         for b in trials:
@@ -330,6 +331,8 @@ class Neighbourhood:
                 best[b[k], i[k]] = d[k]
                 lost = ~self.static & ~(best <= self.covered[:, None])
                 for tb in np.flatnonzero(np.any(lost, axis=1)):
+                    from scipy.spatial import cKDTree
+
                     idx = np.flatnonzero(lost[tb])
                     _, nb = cKDTree(self.pos[tb]).query(self.pos[tb, idx], k=2)
                     own = nb[:, 0] == idx  # its own index first unless another coincides

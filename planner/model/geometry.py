@@ -63,12 +63,27 @@ def disk_polygons(points, radius: float) -> np.ndarray:
                           quad_segs=QUAD_SEGS)
 
 
+#: up to this many points (of at most 3 coordinates) :func:`nearest_neighbour_distance` takes
+#: all pairs in numpy instead of a k-d tree, so a small swarm's metrics never import
+#: scipy.spatial; the same arithmetic as the tree's (the squared differences summed from 0 in
+#: coordinate order, then the square root), so the same distances bit for bit
+DENSE_NEAREST_MAX = 256
+
+
 def nearest_neighbour_distance(points) -> np.ndarray:
     """Distance [m] from each of ``points`` ``(n, d)``, ``n >= 2``, to its nearest other point
-    (k-d tree: no ``n x n`` matrix, so it serves 10 000 points as well as 10)."""
+    (k-d tree: no ``n x n`` matrix, so it serves 10 000 points as well as 10; up to
+    :data:`DENSE_NEAREST_MAX` points in 1-3 dimensions, all pairs)."""
+    p = np.asarray(points, dtype=float)
+    if p.ndim == 2 and len(p) <= DENSE_NEAREST_MAX and 1 <= p.shape[1] <= 3:
+        s = np.zeros((len(p), len(p)))
+        for a in range(p.shape[1]):
+            d = p[:, None, a] - p[None, :, a]
+            s += d * d
+        np.fill_diagonal(s, np.inf)
+        return np.sqrt(s.min(axis=1))
     from scipy.spatial import cKDTree
 
-    p = np.asarray(points, dtype=float)
     return cKDTree(p).query(p, k=2)[0][:, 1]
 
 

@@ -1,0 +1,116 @@
+"""Start-up of the commands: a plain simulate or solve imports only what its path needs (no
+pandas, no scipy.spatial on a small dense run), the start-up simulate prints counts everything
+the command did before its first trial, and the all-pairs nearest-neighbour distances that
+keep scipy.spatial out of a small swarm's metrics equal the k-d tree's bit for bit."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+_PROBE = """
+import json, sys
+from {module} import main
+rc = main({argv!r})
+loaded = [m for m in ("pandas", "pyarrow", "scipy.spatial", "scipy.optimize", "numba")
+          if m in sys.modules]
+import analysis.experiment.runner  # the experiment runner does load pandas: the probe sees it
+print("@@" + json.dumps({{"rc": rc, "loaded": loaded, "after_runner": "pandas" in sys.modules}}))
+"""
+
+
+def _loaded(module: str, argv: list[str]) -> dict:
+    """Run ``module.main(argv)`` in a fresh interpreter; the heavy modules it left loaded."""
+    out = subprocess.run([sys.executable, "-c", _PROBE.format(module=module, argv=argv)],
+                         capture_output=True, text=True, check=True, timeout=600).stdout
+    return json.loads(next(x for x in out.splitlines() if x.startswith("@@"))[2:])
+
+
+@pytest.mark.parametrize("argv, compiled", [
+    (["--n", "15", "--trials", "3"], True),  # the default: the compiled hybrid kernel
+    (["--n", "6", "--trials", "2", "--algorithm", "pure-pso"], False),  # numpy, dense pairs
+    (["--n", "6", "--trials", "2", "--algorithm", "hybrid-unfiltered", "--horizon", "5"],
+     True),
+])
+def test_a_plain_simulate_loads_neither_pandas_nor_scipy_spatial(argv, compiled):
+    got = _loaded("planner.simulate", argv)
+    assert got["rc"] == 0
+    assert not {"pandas", "pyarrow", "scipy.spatial"} & set(got["loaded"]), got
+    assert ("numba" in got["loaded"]) == compiled
+    assert got["after_runner"]  # the probe would have seen pandas
+
+
+def test_a_small_solve_loads_no_pandas():
+    """``solve --n 20`` needs scipy.optimize (the assignment), which itself imports
+    scipy.spatial; pandas (the experiment store) it never needs."""
+    got = _loaded("planner.solve", ["--n", "20"])
+    assert got["rc"] == 0 and "pandas" not in got["loaded"] and "pyarrow" not in got["loaded"]
+    assert "scipy.optimize" in got["loaded"] and got["after_runner"]
+
+
+_TIMED = """
+import json, sys, time
+import planner.simulate as s
+calls = []
+real = s.start_up
+def spy(*a, **k):
+    calls.append(time.perf_counter())
+    value = real(*a, **k)
+    calls.append(time.perf_counter())
+    return value
+s.start_up = spy
+import io, contextlib
+buf = io.StringIO()
+t0 = time.perf_counter()
+with contextlib.redirect_stdout(buf):
+    rc = s.main(["--n", "4", "--trials", "2", "--json", "-"])
+doc = json.loads(buf.getvalue())
+print("@@" + json.dumps({"rc": rc, "startup": doc["startup_s"], "trials":
+                         doc["wall_s_per_trial"] * 2, "main": time.perf_counter() - t0,
+                         "before_start_up": calls[0] - t0, "own": calls[1] - calls[0]}))
+"""
+
+
+def test_the_printed_start_up_counts_what_the_command_did_before_its_trials():
+    """It includes the imports and checks made before :func:`start_up` is called (the
+    executor's modules are imported by the resource check), and it and the trials fit in
+    the command's own time."""
+    out = subprocess.run([sys.executable, "-c", _TIMED], capture_output=True, text=True,
+                         check=True, timeout=600).stdout
+    got = json.loads(next(x for x in out.splitlines() if x.startswith("@@"))[2:])
+    assert got["rc"] == 0
+    assert got["before_start_up"] > 0.02  # numpy and the executor, at least
+    # start_up's own time and everything before it, less the call into main (microseconds)
+    assert got["startup"] >= got["before_start_up"] + got["own"] - 0.02
+    assert got["startup"] + got["trials"] <= got["main"]
+
+
+def _tree_nearest(p):
+    from scipy.spatial import cKDTree
+
+    return cKDTree(p).query(p, k=2)[0][:, 1]
+
+
+def test_all_pairs_nearest_distances_equal_the_k_d_trees_bit_for_bit():
+    from planner.model.geometry import DENSE_NEAREST_MAX, nearest_neighbour_distance
+
+    rng = np.random.default_rng(7)
+    for t in range(600):
+        n, d = int(rng.integers(2, DENSE_NEAREST_MAX + 1)), int(rng.integers(1, 4))
+        if t % 3 == 0:
+            p = rng.normal(size=(n, d)) * rng.uniform(0.1, 1e3)
+        elif t % 3 == 1:  # a coarse grid: ties and coincident points
+            p = np.round(rng.uniform(-5, 5, (n, d)), 1)
+        else:  # far from the origin: cancellation in the differences
+            p = rng.uniform(-1, 1, (n, d)) * 1e-3 + rng.uniform(-1e4, 1e4)
+        assert np.array_equal(nearest_neighbour_distance(p), _tree_nearest(p)), (t, n, d)
+    # a hexagonal barrier at exactly 2 R_s: the disjointness test of union_area sees 4.0
+    from planner.layouts.lattice import hex_points
+
+    for spacing in (4.0, 4.000000001, 3.3):
+        p = hex_points(40, spacing) + rng.uniform(-1e3, 1e3, 2)
+        assert np.array_equal(nearest_neighbour_distance(p), _tree_nearest(p))
