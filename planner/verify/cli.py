@@ -13,7 +13,9 @@ INSTALL_HINT = ("RotorPy is not installed: pip install -e '.[dynamics]' (RotorPy
                 "batched PyTorch engine)")
 
 DESCRIPTION = """\
-Fly every UAV's timed reference of a whole ground mission (pads -> slots -> hold -> pads)
+Fly every UAV's timed reference of a whole ground mission (pads -> slots -> hold -> pads):
+with --plan, the mission flown behind the safety filter (the certified flight --export
+writes; --reference planned: its planned straight legs), with --export-dir its timed CSVs;
 with RotorPy's multirotor model (rotor speeds with motor lag, drag, its wind models) under
 its SE3 geometric controller, all UAVs (and all --trials) in one batch of RotorPy's batched
 engine, and measure from the flown trajectories: each UAV's tracking error (max and 99th
