@@ -91,8 +91,12 @@ class Plan:
         """Inverse of :meth:`to_dict`; every part is validated (``ValueError`` naming it)."""
         if not isinstance(doc, dict) or doc.get("format") != PLAN_FORMAT:
             raise ValueError(f"{source} is not a swarmbarrier plan (format {PLAN_FORMAT!r})")
-        scenario = Scenario.from_dict(doc.get("scenario") or {}, source=f"{source} scenario")
-        layout = Layout.from_dict(doc.get("layout") or {}, scenario)
+        _check_schema(doc, source)
+        scenario = Scenario.from_dict(doc["scenario"], source=f"{source} scenario")
+        try:
+            layout = Layout.from_dict(doc["layout"], scenario)
+        except ValueError as exc:
+            raise ValueError(f"{source}: {exc}") from None
         n = layout.n
         r = scenario.safety_radius
         if min_pair_distance(layout.slots_plane) < 2 * r * (1 - 1e-9):
@@ -102,16 +106,19 @@ class Plan:
         assignment = np.asarray(doc.get("assignment"))
         if starts.shape != (n, 3):
             raise ValueError(f"{source}: starts must have shape ({n}, 3), got {starts.shape}")
-        if assignment.shape != (n,) or sorted(assignment.tolist()) != list(range(n)):
+        if assignment.shape != (n,) or assignment.dtype.kind not in "iu" \
+                or sorted(assignment.tolist()) != list(range(n)):
             raise ValueError(f"{source}: assignment must be a permutation of 0..{n - 1}")
         sigma = checks.sigma("sigma", doc.get("sigma"), scenario.safety_radius)
         seed = checks.seed("seed", doc.get("seed"))
+        _check_starts(scenario, starts, seed, source)
         bounds = layout_bounds(scenario, n, sigma)
-        saved = doc.get("bounds") or {}
+        saved = doc["bounds"]
         makespan = checks.positive("makespan_min_s", saved.get("makespan_min_s"),
                                    allow_zero=True)
         exact, method = _checked_labels(saved.get("makespan_exact"),
                                         saved.get("makespan_method"), source)
+        _check_makespan(scenario, starts, layout, (makespan, exact, method), source)
         return cls(scenario, layout, sigma, seed, starts, assignment.astype(np.int64), bounds,
                    makespan, exact, method)
 
@@ -127,6 +134,54 @@ class Plan:
         from planner.io import read_json
 
         return cls.from_dict(read_json(path, what="plan file"), source=str(path))
+
+
+#: The keys of a plan file (:meth:`Plan.to_dict`), each a mapping or not.
+_PLAN_KEYS = {"format": False, "scenario": True, "layout": True, "metrics": True,
+              "sigma": False, "seed": False, "starts": False, "assignment": False,
+              "bounds": True}
+
+
+def _check_schema(doc: dict, source: str) -> None:
+    """Every key of a plan file known and present (``metrics`` may be absent: it is
+    recomputed), the mappings mappings; a plan without a scenario is refused rather than
+    flown in the paper's."""
+    unknown = sorted(set(doc) - set(_PLAN_KEYS))
+    if unknown:
+        raise ValueError(f"{source}: unknown plan key {unknown[0]!r} (keys: "
+                         f"{', '.join(_PLAN_KEYS)})")
+    for key, mapping in _PLAN_KEYS.items():
+        if key not in doc and key != "metrics":
+            raise ValueError(f"{source}: the plan has no {key!r}"
+                             + (" (a plan is flown in its own scenario only)"
+                                if key == "scenario" else ""))
+        if mapping and key in doc and not isinstance(doc[key], dict):
+            raise ValueError(f"{source}: the plan's {key!r} must be a mapping, got "
+                             f"{type(doc[key]).__name__}")
+
+
+def _check_starts(scenario: Scenario, starts: np.ndarray, seed: int, source: str) -> None:
+    """``starts`` are trial 0's of ``seed`` in ``scenario`` (what the plan says they are)."""
+    drawn = sample_starts(scenario, len(starts), seed, 1)[0]
+    if not np.allclose(starts, drawn, rtol=0.0, atol=1e-9 * (1.0 + np.max(np.abs(drawn)))):
+        raise ValueError(f"{source}: starts are not trial 0's of seed {seed} in the plan's "
+                         "scenario (was the scenario or the seed edited?)")
+
+
+def _check_makespan(scenario: Scenario, starts: np.ndarray, layout: Layout, saved: tuple,
+                    source: str) -> None:
+    """The saved makespan bound ``(time_s, exact, method)`` is the rest-to-rest bound of the
+    plan's own scenario, starts and slots, recomputed (labels compared where given)."""
+    from planner.bounds.makespan import rest_makespan_for
+
+    b = rest_makespan_for(scenario, starts, layout.slots_world)
+    time_s, exact, method = saved
+    if abs(time_s - b.time_s) > 1e-9 * (1.0 + b.time_s) or exact not in (None, bool(b.exact)) \
+            or method not in (None, b.method):
+        raise ValueError(f"{source}: bounds.makespan_min_s = {time_s:g} s "
+                         f"({method or 'unlabelled'}) is not the rest-to-rest bound of the "
+                         f"plan's scenario, starts and slots ({b.time_s:g} s, {b.method}); was "
+                         "the scenario edited?")
 
 
 #: The :attr:`planner.bounds.makespan.MakespanBound.method` values, by their ``exact``.

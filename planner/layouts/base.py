@@ -82,16 +82,60 @@ class Layout:
 
     @classmethod
     def from_dict(cls, d: dict, scenario: Scenario) -> "Layout":
-        """Inverse of :meth:`to_dict`; the world slots are recomputed from ``scenario``."""
+        """Inverse of :meth:`to_dict`, every key checked (``ValueError`` naming it): the slots
+        at least ``2 R_s`` apart and at or above ``min_altitude`` (:func:`admissible`), the
+        world slots recomputed from ``scenario`` (a saved ``slots_world`` must be them)."""
         from planner.model import checks
 
+        if not isinstance(d, dict):
+            raise ValueError(f"layout must be a mapping, got {type(d).__name__}")
+        unknown = sorted(set(d) - _LAYOUT_KEYS)
+        if unknown:
+            raise ValueError(f"layout: unknown key {unknown[0]!r} (keys: "
+                             f"{', '.join(sorted(_LAYOUT_KEYS))})")
         method = checks.choice("layout method", d.get("method"), Method)
         plane = checks.finite_array("slots_plane", d.get("slots_plane"), (2,))
         if plane.ndim != 2 or len(plane) == 0:
             raise ValueError(f"slots_plane must be a non-empty (n, 2) array, got {plane.shape}")
-        return cls(method, plane, scenario.to_world(plane), status=str(d.get("status", "")),
-                   iterations=int(d.get("iterations", 0)), solve_s=float(d.get("solve_s", 0.0)),
-                   notes=tuple(d.get("notes", ())))
+        if np.max(np.abs(plane)) > 1e6:  # planner.model.admissible.COORD_MAX_M
+            raise ValueError("slots_plane: a slot lies over 1e6 m from T1")
+        checks.separated_points("slots_plane (an infeasible layout)", plane,
+                                2.0 * scenario.safety_radius, rel_tol=1e-9)
+        world = scenario.to_world(plane)
+        low = ~admissible(scenario, plane)
+        if low.any():
+            k = int(np.argmax(low))
+            raise ValueError(f"slots_plane: slot {k} is at altitude {world[k, 2]:.6g} m, below "
+                             f"min_altitude = {scenario.min_altitude:g} m")
+        _check_saved_world(d.get("slots_world"), world)
+        status, notes = d.get("status", ""), d.get("notes", [])
+        if not isinstance(status, str):
+            raise ValueError(f"layout status must be a string, got {status!r}")
+        if not isinstance(notes, list) or not all(isinstance(x, str) for x in notes):
+            raise ValueError(f"layout notes must be a list of strings, got {notes!r}")
+        return cls(method, plane, world, status=status,
+                   iterations=checks.count("layout iterations", d.get("iterations", 0),
+                                           minimum=0),
+                   solve_s=checks.positive("layout solve_s", d.get("solve_s", 0.0),
+                                           allow_zero=True),
+                   notes=tuple(notes))
+
+
+#: The keys of :meth:`Layout.to_dict`.
+_LAYOUT_KEYS = frozenset({"method", "slots_plane", "slots_world", "status", "iterations",
+                          "solve_s", "notes"})
+
+
+def _check_saved_world(saved, world: np.ndarray) -> None:
+    """A saved ``slots_world`` (``None``: absent) is ``world`` to 1e-6 m."""
+    if saved is None:
+        return
+    from planner.model import checks
+
+    got = checks.finite_array("slots_world", saved, (3,))
+    if got.shape != world.shape or not np.allclose(got, world, rtol=0.0, atol=1e-6):
+        raise ValueError("slots_world is not where slots_plane lies in this scenario (the "
+                         "world slots are derived, not settable)")
 
 
 @dataclass(frozen=True)
