@@ -146,7 +146,7 @@ def test_fifty_uav_default_mission_gets_home(e):
 
 
 def test_without_a_margin_the_return_ends_on_the_takeoff_points():
-    mission = mission_of(Scenario(vehicle=BUILTIN["px4-multicopter"]), 9)
+    mission = mission_of(scenario(0.0), 9)
     np.testing.assert_array_equal(mission.return_points, mission.takeoff_points)
     assert mission.legs()[3][2] is not mission.takeoff_points  # a copy, equal
     np.testing.assert_array_equal(mission.legs()[3][2], mission.takeoff_points)
@@ -202,3 +202,4 @@ def test_a_landing_on_a_ground_pad_is_not_refused_for_a_rounding():
                           np.zeros((1, len(z)), bool), sc, goal=goal,
                           own_goal=np.ones((1, len(z)), bool))
     np.testing.assert_allclose(v[0, :, 2], u, rtol=1e-12)
+    assert np.all(z + v[0, :, 2] * sc.dt >= 0.0)  # and the step ends on, not under, the pad

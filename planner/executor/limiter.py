@@ -181,6 +181,24 @@ def _reach(speed, prof: VehicleProfile, dt: float):
     return _sweep(top, brake_floor(prof), dt)
 
 
+def _onto_floor(pos, c, goal, land, clearance: float, dt: float):
+    """``(c, floor)``: the landing steps onto a goal exactly at the clearance (a pad on the
+    ground), ``floor``, with ``c_z`` raised by ulps until ``z + c_z dt`` is not below it.
+    Such a step ends on its goal and stops there, so its corridor is ``[x, goal]``, which
+    the ground check's ``z + u_z`` could refuse for a rounding (the UAV then waited a few
+    centimetres over its pad for ever). Goals above the clearance are not touched."""
+    floor = land & (goal[..., 2] == clearance)
+    if not np.any(floor):
+        return c, None
+    c = c.copy()
+    for _ in range(8):
+        low = floor & (pos[..., 2] + c[..., 2] * dt < clearance)
+        if not np.any(low):
+            break
+        c[..., 2] = np.where(low, np.nextafter(c[..., 2], np.inf), c[..., 2])
+    return c, floor & (pos[..., 2] + c[..., 2] * dt >= clearance)
+
+
 def _clears_ground(pos: np.ndarray, u: np.ndarray, sc: Scenario) -> np.ndarray:
     """``(batch, n)`` bool: the corridors ``pos -> pos + u`` stay at or above the clearance."""
     return pos[..., 2] + np.minimum(u[..., 2], 0.0) >= sc.clearance
@@ -222,12 +240,13 @@ def limit_velocity(pos: np.ndarray, vel: np.ndarray, v_star: np.ndarray, hoverin
     c = _clamp(vel, v, prof, dt)
     if land is not None and np.any(land):
         c = np.where(land[..., None], v, c)  # exact: within both limits by construction
+    floor = None
+    if land is not None and np.any(land):
+        c, floor = _onto_floor(pos, c, goal, land, sc.clearance, dt)
     u = _candidate_corridor(c, prof, dt)
     accept = _clears_ground(pos, u, sc)
-    if land is not None and np.any(land):
-        # a landing step ends on its goal and stops there: its corridor is [x, goal], so a
-        # goal at the clearance (a pad on the ground) is not refused for a rounding of x + u
-        accept |= land & (goal[..., 2] >= sc.clearance)
+    if floor is not None:
+        accept |= floor
     speed = np.linalg.norm(vel, axis=-1)
     b_vel = _brake(vel, prof)  # braking in line from v_t: f and the current corridor w
     f = vel * (np.maximum(speed - b_vel * dt, 0.0) / np.maximum(speed, 1e-300))[..., None]

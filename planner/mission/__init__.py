@@ -8,7 +8,9 @@ API (what the export and the CLIs code against):
   pad_spacing_m, launch)``, saved / loaded as JSON (``save``, ``load``, ``to_dict``,
   ``from_dict``; format :data:`MISSION_FORMAT`). It holds ``plan`` (scenario, layout, seed),
   ``pads`` ``(n, 3)`` (z = 0; UAV ``i`` takes off from and lands on ``pads[i]``: its home),
-  ``takeoff_altitude_m``, ``takeoff_points`` ``(n, 3)``, ``assignment`` ``(n,)`` and
+  ``takeoff_altitude_m``, ``takeoff_points`` ``(n, 3)``, ``return_points`` ``(n, 3)`` (where
+  the return ends, over the pads: the takeoff points raised by ``return_lift_m`` with a
+  tracking margin, :mod:`.approach`), ``assignment`` ``(n,)`` and
   ``slots`` ``(n, 3)`` (UAV order), ``hold_s``, ``makespan_bound_s`` (rest-to-rest from the
   pads);
   ``schedule()`` -> the planned :class:`Phase` tuple (``name``, ``start_s``, ``end_s``,

@@ -1,4 +1,4 @@
-"""The return's approach points: where each UAV ends its return, over its own pad (docs/model.md §12).
+"""Return points: where each UAV ends its return, over its own pad (docs/model.md §12).
 
 The return flies from the slots to one point over every pad and the landing descends
 vertically from there. A UAV that has reached its point waits there, at rest, until every

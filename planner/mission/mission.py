@@ -22,7 +22,8 @@ Separation (docs/model.md §12). Climbs and descents are vertical over pads at l
 d_safe`` apart, so every pair stays ``>= s`` apart whatever the timing. Transit and return
 are CAPT legs between point sets at least ``A = 2 R_s`` (takeoff points) and ``B = 2 R_s``
 (slots) apart: along the reference no pair comes closer than ``A B / sqrt(A^2 + B^2) =
-sqrt 2 R_s`` (2.83 m by default, over ``d_safe``). The executor's safety filter certifies
+sqrt 2 R_s`` (2.83 m by default, over ``d_safe``); with raised return points the return's
+reference loses that bound (:mod:`planner.mission.approach`). The executor's safety filter certifies
 ``d_safe`` in every phase in any case; the layering is what keeps it from having to brake
 UAVs converging on a dense pad grid.
 

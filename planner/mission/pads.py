@@ -2,9 +2,9 @@
 
 ``--launch grid[:SPACING]`` lays ``n`` pads on a square grid of ``SPACING`` metres (default
 :data:`DEFAULT_SPACING_M` = 3 m, or where a tracking margin needs more, the least spacing
-rounded up to 0.1 m: :func:`default_spacing`) on the ground ``z = 0``, centred below the scenario's start
-box (where the paper's mid-air starts are drawn); ``--launch FILE.csv`` reads them from a
-file with a header row naming its columns:
+rounded up to 0.1 m: :func:`default_spacing`) on the ground ``z = 0``, centred below the
+scenario's start box (where the paper's mid-air starts are drawn); ``--launch FILE.csv``
+reads them from a file with a header row naming its columns:
 
 - ``x,y`` (optionally ``z``): local coordinates [m] (x east, y north, z up);
 - ``lat,lon`` (optionally ``alt``): WGS-84 degrees (``alt`` [m] in the datum of ``--origin``),

@@ -138,13 +138,19 @@ def candidates(pos, vel, target, v, hov, own, fp, iso, cd):
             land, v[i, 0], v[i, 1], v[i, 2] = arrival_landing(
                 target[i, 0] - pos[i, 0], target[i, 1] - pos[i, 1], target[i, 2] - pos[i, 2],
                 v[i, 0], v[i, 1], v[i, 2], vel[i, 0], vel[i, 1], vel[i, 2], fp, iso)
+        floor = land and target[i, 2] == z_low  # onto a pad on the ground (limiter._onto_floor)
         if land:
             c[i, 0], c[i, 1], c[i, 2] = v[i, 0], v[i, 1], v[i, 2]
+            for _ in range(8 if floor else 0):
+                if pos[i, 2] + c[i, 2] * dt >= z_low:
+                    break
+                c[i, 2] = np.nextafter(c[i, 2], np.inf)
         else:
             c[i, 0], c[i, 1], c[i, 2] = clamp_one(vel, i, v[i, 0], v[i, 1], v[i, 2], fp, iso)
         b_c = brake_of(c[i, 0], c[i, 1], c[i, 2], iso, a_max, a_up, a_down)
         u_len[i] = candidate_corridor(c, u, i, b_c, dt)
-        accept[i] = pos[i, 2] + min(u[i, 2], 0.0) >= z_low or (land and target[i, 2] >= z_low)
+        accept[i] = (pos[i, 2] + min(u[i, 2], 0.0) >= z_low
+                     or (floor and pos[i, 2] + c[i, 2] * dt >= z_low))
         s = norm(vel[i, 0], vel[i, 1], vel[i, 2])
         speed[i] = s
         b = brake_of(vel[i, 0], vel[i, 1], vel[i, 2], iso, a_max, a_up, a_down)
