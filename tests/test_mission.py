@@ -426,8 +426,11 @@ def test_random_pads_profiles_and_layouts_keep_every_guarantee(case):
     seed = int(rng.integers(1000))
     plan = make_plan(sc, build_layout(sc, Method.HEX, n, sigma=5.0, seed=seed), sigma=5.0,
                      seed=seed)
-    pads = _random_pads(rng, n, 3.0)
-    mission = make_mission(plan, pads, hold_s=float(rng.uniform(0, 10)), pad_spacing_m=3.0)
+    from planner.mission.pads import default_spacing
+
+    spacing = default_spacing(sc)  # 3 m, wider where the profile's margin needs it (px4)
+    pads = _random_pads(rng, n, spacing)
+    mission = make_mission(plan, pads, hold_s=float(rng.uniform(0, 10)), pad_spacing_m=spacing)
     result = fly_mission(mission)
     tr = result.trajectory
     assert all(p.settled for p in result.phases)

@@ -27,7 +27,8 @@ def _custom_profile(seed: int):
     v_xy, v_up, v_down = g.uniform(4, 14), g.uniform(1, 5), g.uniform(0.8, 4)
     a_xy, a_up, a_down = g.uniform(1.5, 8), g.uniform(1, 6), g.uniform(1, 6)
     return dataclasses.replace(BUILTIN["px4-multicopter"], name=f"random-{seed}", v_xy=v_xy,
-                               v_up=v_up, v_down=v_down, a_xy=a_xy, a_up=a_up, a_down=a_down)
+                               v_up=v_up, v_down=v_down, a_xy=a_xy, a_up=a_up, a_down=a_down,
+                               tracking_margin=0.0)  # random limits, not px4's measured E
 
 
 def _recompute(traj: np.ndarray, dt: float) -> dict:

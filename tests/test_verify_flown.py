@@ -45,7 +45,8 @@ def test_plan_and_export_dir_fly_the_same_reference(tmp_path, margin):
     np.testing.assert_array_equal(flown.phase, exported.phase)
     # d_safe is the vehicle's, not the certified d_safe + 2E; the margin is the plan's
     assert flown.d_safe == exported.d_safe == mission.scenario.safe_distance
-    assert flown.margin_m == pytest.approx(exported.margin_m) == (margin or 0.0)
+    assert flown.margin_m == pytest.approx(exported.margin_m) == mission.scenario.effective_margin
+    assert margin is None or mission.scenario.effective_margin == margin  # None: px4's default
     assert flown.t_arrive_s == exported.t_arrive_s == mission.scenario.t_arrive
     np.testing.assert_allclose(exported.slots, flown.slots, atol=1e-3)
 
