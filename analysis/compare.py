@@ -55,7 +55,8 @@ _MAX_SIZES = 1000
 
 
 def parse_sizes(text: str) -> list[int]:
-    """``"5:50:5"`` (start:stop:step, stop included) or ``"5,10,20"`` -> sorted sizes."""
+    """``"5:50:5"`` (start:stop:step, stop included) or ``"5,10,20"`` (none repeated) ->
+    sorted sizes."""
     try:
         if ":" in text:
             parts = [int(p) for p in text.split(":")]
@@ -75,7 +76,9 @@ def parse_sizes(text: str) -> list[int]:
         raise ValueError(f"--sizes must list at least one size, got {text!r}")
     if min(sizes) <= 0:
         raise ValueError(f"--sizes must be positive integers, got {text!r}")
-    return sorted(set(sizes))
+    if len(set(sizes)) != len(sizes):  # as every CLI's --sizes (planner.cli.distinct_list)
+        raise ValueError(f"--sizes must not repeat a swarm size, got {text!r}")
+    return sorted(sizes)
 
 
 def _size_range(text: str, start: int, stop: int, step: int = 1) -> list[int]:
@@ -260,6 +263,8 @@ def _sigmas(text: str) -> list[float]:
     values = [positive_float(t) for t in str(text).split(",") if t.strip()]
     if not values:
         raise argparse.ArgumentTypeError("must list at least one sigma")
+    if len(set(values)) != len(values):  # as --sizes: a repeat is a slip, not twice the work
+        raise argparse.ArgumentTypeError(f"must not repeat a sigma, got {text!r}")
     return values
 
 

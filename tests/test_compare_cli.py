@@ -54,7 +54,9 @@ def test_empty_size_range_is_one_error_line_naming_the_option(option, capsys):
 def test_sizes_that_parse_are_unchanged():
     assert compare.parse_sizes("5:50:5") == list(range(5, 51, 5))
     assert compare.parse_sizes("5:5") == [5]
-    assert compare.parse_sizes("20,5,10,5") == [5, 10, 20]
+    assert compare.parse_sizes("20,5,10") == [5, 10, 20]
+    with pytest.raises(ValueError, match="must not repeat"):  # as table1 refuses 5,5
+        compare.parse_sizes("20,5,10,5")
 
 
 def test_figure_path_through_a_file_says_it_is_a_file(tmp_path, capsys):
