@@ -192,6 +192,33 @@ def _cases() -> list[tuple[str, list[str], str]]:
         ("analysis.table1", ["--sizes", "x"], "--sizes"),
         ("analysis.table1", ["--algorithms", "nope"], "--algorithms"),
         ("analysis.table1", ["--algorithms", "hybrid,hybrid"], "--algorithms"),
+        # numbers beyond their range or their derived quantities' (planner.model.admissible)
+        ("planner.simulate", ["--lose", "inf@10"], "--lose"),
+        ("planner.simulate", ["--lose", "1e400@10"], "--lose"),
+        ("planner.simulate", ["--lose", "1e308@10"], "--lose"),
+        ("planner.simulate", ["--lose", "2@1e400"], "--lose"),
+        ("planner.solve", ["--tracking-margin", "1e308"], "tracking_margin"),
+        ("planner.simulate", ["--tracking-margin", "1e308"], "tracking_margin"),
+        ("planner.solve", ["--min-altitude", "1e308"], "min_altitude"),
+        ("planner.solve", ["--launch", "grid:1e308"], "--launch"),
+        ("planner.solve", ["--launch", "grid:1e5"], "--launch"),
+        ("planner.solve", ["--launch", "grid", "--hold", "1e308"], "--hold"),
+        ("planner.solve", ["--export", "X", "--origin", "47,8,1e308"], "--origin"),
+        ("planner.solve", ["--export", "X", "--origin", "47,8,0", "--ceiling", "1e308"],
+         "--ceiling"),
+        ("planner.solve", ["--export", "X", "--origin", "47,8,0", "--show-scale", "1e308"],
+         "--show-scale"),
+        ("planner.solve", ["--export", "X", "--origin", "47,8,0", "--show-scale", "1e-320"],
+         "--show-scale"),
+        # repeats and empty paths
+        ("analysis.compare", ["--sizes", "5,5"], "--sizes"),
+        ("analysis.compare", ["--capture-sizes", "5,5"], "--capture-sizes"),
+        ("analysis.compare", ["--sigmas", "5,5"], "--sigmas"),
+        ("planner.solve", ["--json", ""], "--json"),
+        ("planner.simulate", ["--json", ""], "--json"),
+        ("analysis.records_check", ["--json", ""], "--json"),
+        ("analysis.bench", ["--json", ""], "--json"),
+        ("analysis.safety_study", ["--json", ""], "--json"),
     ]
     return c
 
@@ -232,6 +259,21 @@ SCENARIO_FILES = [
     ("safety_radius = nan\n", "safety_radius"),
     ("this is not toml\n", "sc.toml"),
     ("intercept_distance = 1e7\n", "intercept_distance"),
+    # overflow and underflow (planner.model.admissible)
+    ("a_max = 1e400\n", "a_max"),
+    ("a_max = 1e300\n", "a_max"),
+    ("dt = 1e-320\n", "dt"),
+    ("threat_speed = 1e-320\n", "threat_speed"),
+    ("start_low = [-1e308, -1e308, 0.0]\nstart_high = [1e308, 1e308, 50.0]\n", "start_low"),
+    ("safety_radius = 1e308\n", "safety_radius"),
+    ("p_start = [1e308, 1e308, 100.0]\n", "p_start"),
+    ("tracking_margin = 1e308\n", "tracking_margin"),
+    ("v_max = 1e-4\n", "v_max"),
+    # derived keys
+    ("t_arrive = 5.0\n", "t_arrive"),
+    ('arrive_steps = "x"\n', "arrive_steps"),
+    ("normal = [1.0, 0.0, 0.0]\n", "normal"),
+    ("t1 = [0.0, 0.0, 0.0]\n", "t1"),
 ]
 
 
@@ -278,6 +320,15 @@ def test_cli_simulate_plan_conflicts(plan_file, extra, name, capsys):
     (lambda d: d["layout"].update(method="bogus"), "method"),
     (lambda d: d["scenario"].update(bogus=1), "bogus"),
     (lambda d: d["scenario"].update(dt=1e9), "dt"),
+    (lambda d: d.pop("scenario"), "scenario"),
+    (lambda d: d["scenario"].update(a_max=3.0), "makespan_min_s"),
+    (lambda d: d["scenario"].update(t_arrive=5.0), "t_arrive"),
+    (lambda d: d["layout"].update(iterations=[1]), "iterations"),
+    (lambda d: d["layout"].update(iterations=math.inf), "iterations"),
+    (lambda d: d["layout"].update(solve_s={}), "solve_s"),
+    (lambda d: d["layout"].update(notes=5), "notes"),
+    (lambda d: d["layout"]["slots_world"][0].__setitem__(2, 0.5), "slots_world"),
+    (lambda d: d["bounds"].update(makespan_min_s=1.0), "makespan_min_s"),
 ])
 def test_cli_simulate_bad_plan_contents(plan_file, mutate, name, capsys):
     import json
@@ -408,6 +459,11 @@ def _api_cases():
     from planner.model import checks
     from planner.model.rng import layout_rng
     from planner.model.scenario import load_scenario
+    from analysis.compare import parse_sizes
+    from planner.export.geo import Origin
+    from planner.faults import parse_loss
+    from planner.layouts.base import Layout
+    from planner.model.vehicle import VehicleProfile
     from planner.plans import Plan, make_plan, sample_starts, study_layouts
     from planner.resources import check_layout_size, check_run, run_cost
 
@@ -604,6 +660,50 @@ def _api_cases():
         ("checks.separated_points", lambda: checks.separated_points("pts", np.zeros((2, 3)), 4.0),
          "pts"),
         ("checks.choice", lambda: checks.choice("method", "x", type(hexl.method)), "method"),
+        # overflow, underflow and derived quantities (planner.model.admissible)
+        ("Scenario a_max 10**400", lambda: Scenario(a_max=10**400), "a_max"),
+        ("Scenario dt 1e-320", lambda: Scenario(dt=1e-320), "dt"),
+        ("Scenario threat_speed 1e-320", lambda: Scenario(threat_speed=1e-320), "threat_speed"),
+        ("Scenario start box 1e308", lambda: Scenario(start_low=(-1e308, -1e308, 0),
+                                                      start_high=(1e308, 1e308, 50)), "start_low"),
+        ("Scenario safety_radius 1e308", lambda: Scenario(safety_radius=1e308), "safety_radius"),
+        ("Scenario p_start 1e308", lambda: Scenario(p_start=(1e308, 1e308, 100)), "p_start"),
+        ("Scenario tracking_margin 1e308", lambda: Scenario(tracking_margin=1e308),
+         "tracking_margin"),
+        ("Scenario v_max tiny", lambda: Scenario(v_max=1e-4), "v_max"),
+        ("Scenario dt tiny", lambda: Scenario(dt=1e-6), "dt"),
+        ("Scenario vehicle v_xy 1e300",
+         lambda: Scenario(vehicle=VehicleProfile("x", 1e300, 3, 1.5, 3, 4, 3)), "vehicle.v_xy"),
+        ("Scenario.from_dict t_arrive", lambda: Scenario.from_dict({**SC.to_dict(),
+                                                                    "t_arrive": 5.0}), "t_arrive"),
+        ("Scenario.from_dict arrive_steps str",
+         lambda: Scenario.from_dict({**SC.to_dict(), "arrive_steps": "x"}), "arrive_steps"),
+        ("Scenario.from_dict derived refused",
+         lambda: Scenario.from_dict({"t_arrive": 5.0}, derived=False), "t_arrive"),
+        ("Scenario.from_dict list", lambda: Scenario.from_dict([]), "scenario"),
+        ("checks.real 10**400", lambda: checks.real("x", 10**400), "x"),
+        ("checks.finite_array 10**400", lambda: checks.finite_array("arr", [10**400]), "arr"),
+        ("parse_loss inf", lambda: parse_loss("inf@10"), "--lose"),
+        ("parse_loss 1e400", lambda: parse_loss("1e400@10"), "--lose"),
+        ("parse_loss 1e308", lambda: parse_loss("1e308@10"), "--lose"),
+        ("Origin alt 1e308", lambda: Origin(47.0, 8.0, 1e308), "altitude"),
+        # plans that lie
+        ("Plan no scenario", lambda: _plan_from(lambda d: d.pop("scenario")), "scenario"),
+        ("Plan a_max edited", lambda: _plan_from(lambda d: d["scenario"].update(a_max=3.0)),
+         "makespan_min_s"),
+        ("Plan iterations [1]", lambda: _plan_from(lambda d: d["layout"].update(iterations=[1])),
+         "iterations"),
+        ("Plan iterations inf",
+         lambda: _plan_from(lambda d: d["layout"].update(iterations=math.inf)), "iterations"),
+        ("Plan solve_s {}", lambda: _plan_from(lambda d: d["layout"].update(solve_s={})),
+         "solve_s"),
+        ("Plan notes 5", lambda: _plan_from(lambda d: d["layout"].update(notes=5)), "notes"),
+        ("Plan seed edited", lambda: _plan_from(lambda d: d.update(seed=1)), "starts"),
+        ("Plan slots_world edited",
+         lambda: _plan_from(lambda d: d["layout"]["slots_world"][0].__setitem__(2, 0.5)),
+         "slots_world"),
+        ("Layout.from_dict list", lambda: Layout.from_dict([], SC), "layout"),
+        ("compare.parse_sizes 5,5", lambda: parse_sizes("5,5"), "--sizes"),
     ]
 
 
@@ -621,8 +721,8 @@ def test_api_bad_input_raises_value_error_naming_it(call, name):
 
 
 def test_the_table_is_large_enough():
-    kinds = (len(CLI_CASES) + len(SCENARIO_FILES) * 3 + 4 + 10 + 3 + len(API_CASES))
-    assert kinds >= 150, kinds
+    kinds = (len(CLI_CASES) + len(SCENARIO_FILES) * 3 + 4 + 19 + 3 + len(API_CASES))
+    assert kinds >= 300, kinds
 
 
 # --------------------------------------------------------------------- properties
