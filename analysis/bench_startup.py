@@ -15,7 +15,9 @@ loaded machine measures the other work as much as this one:
   (:func:`planner.executor.compiled.warm_up`: its own load, after the set-up) and the cost of
   one more call of it (type dispatch on its record arguments). A second process loads the
   kernel first, so the set-up lands on it: the kernel's load then costs what the tiny
-  function's first call costs plus the kernel's own share.
+  function's first call costs plus the kernel's own share. A third imports what the set-up
+  imports one by one (scipy.linalg, which numba imports to check for BLAS; numba's typing
+  of cffi, with cffi's C parser) before the tiny function's first call takes the rest.
 
 The tiny functions live in a temporary folder, compiled by one more process before the
 measurement, so that what is timed is a load from numba's cache. The kernel must be in its
@@ -87,6 +89,13 @@ def tiny():
                                 or tiny_cached.second.stats.cache_misses)
 
 
+def split():
+    # what numba's set-up imports, one by one: scipy.linalg (numba checks that BLAS is
+    # there), numba's typing of cffi (cffi and its C parser), then every other registry
+    t = clock(); import scipy.linalg.cython_blas; out["setup_scipy_linalg"] = clock() - t
+    t = clock(); import numba.core.typing.cffi_utils; out["setup_cffi"] = clock() - t
+
+
 def kernel():
     t = clock()
     from planner.executor.compiled import hybrid
@@ -113,7 +122,7 @@ def kernel():
 
 
 for part in {order!r}:
-    (tiny if part == "tiny" else kernel)()
+    dict(tiny=tiny, kernel=kernel, split=split)[part]()
 out["total"] = clock()
 out["wall"] = time.perf_counter() - w
 print("@@" + json.dumps(out))
@@ -175,7 +184,7 @@ def time_numba_cache(repeat: int) -> dict:
     with tempfile.TemporaryDirectory(prefix="swarmbarrier-startup-") as folder:
         _tiny_module(folder)
         env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
-        for order in (("tiny", "kernel"), ("kernel", "tiny")):
+        for order in (("tiny", "kernel"), ("kernel", "tiny"), ("split", "tiny")):
             runs = [_child(_NUMBA_CHILD.format(tiny_dir=folder, order=order), env=env)
                     for _ in range(repeat)]
             data, cpu, wall, _ = min(runs, key=lambda r: r[1])
@@ -200,8 +209,9 @@ def format_report(report: dict) -> str:
         walls = ", ".join(f"{w:.2f}" for w in c["wall_s_all"])
         lines += [f"  {c['command']}: CPU {c['cpu_s']:.2f} s, wall {walls} s{printed}",
                   f"    loaded: {', '.join(c['loaded']) or '-'}"]
-    t, k = report["numba_cache"]["tiny_then_kernel_first"], \
-        report["numba_cache"]["kernel_then_tiny_first"]
+    cache = report["numba_cache"]
+    t, k = cache["tiny_then_kernel_first"], cache["kernel_then_tiny_first"]
+    s = cache["split_then_tiny_first"]
     ms = 1e3
     lines += [
         "numba's cache, CPU per step of one process [ms]:",
@@ -214,6 +224,10 @@ def format_report(report: dict) -> str:
         f"  one more call of the kernel (dispatch)         {t['kernel_call'] * ms:7.3f}",
         f"  the kernel loaded first (set-up + its load)    {k['kernel_load'] * ms:7.1f}",
         f"  a tiny function after it                       {k['tiny_first'] * ms:7.1f}",
+        "numba's set-up, by what it imports:",
+        f"  scipy.linalg (numba's BLAS check)              {s['setup_scipy_linalg'] * ms:7.1f}",
+        f"  numba's cffi typing (cffi, pycparser)          {s['setup_cffi'] * ms:7.1f}",
+        f"  the rest (a tiny function's first call after)  {s['tiny_first'] * ms:7.1f}",
     ]
     if t["kernel_compiled"] or k["kernel_compiled"] or t["tiny_compiled"]:
         lines.append("  (a process compiled instead of loading: these are not load times)")

@@ -16,7 +16,7 @@ _PROBE = """
 import json, sys
 from {module} import main
 rc = main({argv!r})
-loaded = [m for m in ("pandas", "pyarrow", "scipy.spatial", "scipy.optimize", "numba")
+loaded = [m for m in ("pandas", "pyarrow", "scipy.spatial", "scipy.optimize", "numba", "cvxpy")
           if m in sys.modules]
 import analysis.experiment.runner  # the experiment runner does load pandas: the probe sees it
 print("@@" + json.dumps({{"rc": rc, "loaded": loaded, "after_runner": "pandas" in sys.modules}}))
@@ -44,11 +44,12 @@ def test_a_plain_simulate_loads_neither_pandas_nor_scipy_spatial(argv, compiled)
     assert got["after_runner"]  # the probe would have seen pandas
 
 
-def test_a_small_solve_loads_no_pandas():
+def test_a_small_solve_loads_no_pandas_and_no_cvxpy():
     """``solve --n 20`` needs scipy.optimize (the assignment), which itself imports
-    scipy.spatial; pandas (the experiment store) it never needs."""
+    scipy.spatial; pandas (the experiment store) it never needs, nor cvxpy: its makespan
+    bound is settled without the reachability SOCP."""
     got = _loaded("planner.solve", ["--n", "20"])
-    assert got["rc"] == 0 and "pandas" not in got["loaded"] and "pyarrow" not in got["loaded"]
+    assert got["rc"] == 0 and not {"pandas", "pyarrow", "cvxpy"} & set(got["loaded"]), got
     assert "scipy.optimize" in got["loaded"] and got["after_runner"]
 
 

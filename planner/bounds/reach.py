@@ -21,7 +21,6 @@ import time
 from dataclasses import dataclass
 from functools import lru_cache
 
-import cvxpy as cp
 import numpy as np
 
 from planner.bounds.rest import (TIE_TOLERANCE_M, check_dynamics, check_speed,
@@ -83,6 +82,8 @@ class _HorizonProblem:
 def _horizon_problem(K: int) -> _HorizonProblem:
     """The DPP-compliant SOCP for horizon ``K``, built once and re-solved with new
     parameter values (cvxpy caches the canonicalisation). Not thread-safe."""
+    import cvxpy as cp  # here: a bound that needs no SOCP never loads cvxpy
+
     offset = cp.Parameter(3, name="offset")
     step0 = cp.Parameter(3, name="step0")
     dmax = cp.Parameter(nonneg=True, name="step_change_max")
@@ -147,6 +148,8 @@ def _solve_horizon(offset: np.ndarray, step0: np.ndarray, K: int, dt: float, v_m
     if K == 0:
         return ReachResult(0, float(np.linalg.norm(offset)), np.zeros((0, 3)),
                            np.zeros((0, 3)), "optimal", 0.0, "none")
+    import cvxpy as cp
+
     hp = _horizon_problem(K)
     hp.offset.value = offset
     hp.step0.value = step0
