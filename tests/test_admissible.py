@@ -241,3 +241,22 @@ def test_a_cli_number_out_of_range_is_one_line_before_any_work(module, argv, nam
     assert rc == 2
     _one_error(err, name)
     assert not list(tmp_path.iterdir()), "a refused run wrote something"
+
+
+@pytest.mark.parametrize("text,key", [
+    ("threat_speed = [1e-320, 30.0]\n", "threat_speed"),
+    ("v_max = [1e-300, 15.0]\n", "v_max"),
+    ("a_max = [4.0, 1e300]\n", "a_max"),
+    ("sensing_radius = [20.0, 1e300]\n", "sensing_radius"),
+])
+def test_a_sensitivity_range_whose_end_is_refused_is_one_line_up_front(text, key, tmp_path,
+                                                                        capsys):
+    """Refused at its end, not only when a sample happens to fall near it."""
+    path = tmp_path / "r.toml"
+    path.write_text(text)
+    out = tmp_path / "out"
+    rc, err = _main("analysis.sensitivity", ["--quick", "--ranges", str(path), "--out",
+                                             str(out), "--no-progress"], capsys)
+    assert rc == 2
+    _one_error(err, "--ranges", str(path), key, "end is refused")
+    assert not out.exists()

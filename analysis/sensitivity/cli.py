@@ -10,7 +10,7 @@ from contextlib import nullcontext
 
 from analysis.experiment.scheduler import add_scheduler_options, scheduler_from
 from analysis.sensitivity.design import StudyConfig
-from analysis.sensitivity.params import LAWS, METHODS, NEVER_COLUMN, load_ranges
+from analysis.sensitivity.params import LAWS, METHODS, NEVER_COLUMN, check_range_ends, load_ranges
 from planner.cli import (Parser, UsageError, add_scenario_option, nonnegative_int,
                          output_path, positive_float, positive_int, run_main, scenario_from)
 
@@ -70,9 +70,14 @@ def _config(args) -> StudyConfig:
     values = {"samples": args.samples, "n": args.n, "trials": args.trials_per_sample}
     options = {"samples": "--samples", "n": "--n", "trials": "--trials-per-sample"}
     chosen = {k: base[k] if v is None else v for k, v in values.items()}
+    scenario = scenario_from(args)
+    try:
+        check_range_ends(ranges, scenario, source=args.ranges or "the default ranges")
+    except ValueError as exc:
+        raise UsageError(f"--ranges: {exc}") from None
     try:
         return StudyConfig(ranges=ranges, method=args.method, seed=args.seed,
-                           horizon_s=args.horizon, scenario=scenario_from(args),
+                           horizon_s=args.horizon, scenario=scenario,
                            chunk=args.chunk, smoke=args.quick, **chosen)
     except ValueError as exc:
         msg = str(exc)

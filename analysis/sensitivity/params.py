@@ -13,7 +13,8 @@ import numpy as np
 from planner.model.scenario import Scenario
 
 __all__ = ["PARAMETERS", "ALIASES", "LAWS", "OUTPUTS", "NEVER_COLUMN", "METHODS",
-           "DEFAULT_RANGES", "check_ranges", "load_ranges", "apply_sample", "flight_inputs"]
+           "DEFAULT_RANGES", "check_ranges", "check_range_ends", "load_ranges", "apply_sample",
+           "flight_inputs"]
 
 #: Parameter name -> (what it sets, description). ``fields``: :class:`FieldParams` of the
 #: hybrid; ``law``: :class:`HybridLaw`; ``scenario``: a :class:`Scenario` field; ``box``:
@@ -110,6 +111,20 @@ def load_ranges(path=None) -> dict[str, tuple[float, float]]:
     if set(doc) == {"ranges"} and isinstance(doc["ranges"], dict):
         doc = doc["ranges"]
     return check_ranges(doc, source=str(path))
+
+
+def check_range_ends(ranges: dict, scenario: Scenario, *, source: str = "ranges") -> None:
+    """Each parameter's ``low`` and ``high``, alone on ``scenario``, is a value the scenario,
+    the law and sigma accept (a range may not reach past them: ``threat_speed = [1e-320,
+    30]`` is refused up front, not only if a sample happens to fall near its end);
+    ``ValueError`` naming ``source``, the parameter and the end."""
+    for name, (low, high) in ranges.items():
+        for end, value in (("low", low), ("high", high)):
+            try:
+                apply_sample({name: value}, scenario)
+            except ValueError as exc:
+                raise ValueError(f"{source}: parameter {name!r} = [{low:g}, {high:g}]: its "
+                                 f"{end} end is refused ({exc})") from None
 
 
 # ---------------------------------------------------------------------------- a sample
