@@ -18,6 +18,8 @@ __all__ = ["METHODS", "build_parser", "origin_arg", "launch_arg", "negative_orig
 
 #: [m] the widest a --launch grid may span (a 3-UAV mission from pads 10 km apart takes 0.6 GB)
 PAD_EXTENT_MAX_M = 1e4
+#: argparse type of --ceiling [m above the ground]: within the scenario's coordinate range
+_CEILING = ranged_float(0.0, COORD_MAX_M, low_open=True)
 
 #: The layout methods, in the order computed (:class:`planner.layouts.base.Method` values).
 METHODS = ("grid", "hex", "compact", "capture")
@@ -81,8 +83,7 @@ def build_parser() -> Parser:
                    help="with --export: 'relative' (default) writes altitudes above each "
                         "UAV's home (MAV_FRAME_GLOBAL_RELATIVE_ALT), 'amsl' absolute ones in "
                         "the datum of --origin ALT (MAV_FRAME_GLOBAL)")
-    p.add_argument("--ceiling", metavar="M", type=ranged_float(0.0, COORD_MAX_M, low_open=True),
-                   default=None,
+    p.add_argument("--ceiling", metavar="M", type=_CEILING, default=None,
                    help="with --export: the highest altitude [m above the ground] the "
                         "report accepts (default: not checked)")
     p.add_argument("--html", metavar="FILE.html", default=None,
@@ -196,9 +197,9 @@ def checked_outputs(args) -> None:
 def checked_work(args, sc) -> None:
     """Scenario-dependent checks and the resource guards, before any work."""
     from planner.model import checks
+    from planner.model.admissible import STEPS_MAX
     from planner.resources import check_layout_size, check_run, check_work
 
-    from planner.model.admissible import STEPS_MAX
     try:
         checks.sigma("sigma", args.sigma, sc.safety_radius)
     except ValueError as exc:  # the scenario's R_s may be what is off, not --sigma

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planner.interrupt import propagated
 from planner.layouts.base import queue_order
 from planner.layouts.problems import (CONVERGED, NEAR_PAIRS_FROM_N, TRUST_STEP, Nlp,
                                       near_pairs)
@@ -289,7 +290,8 @@ def _solve(nlp: Nlp, x0: np.ndarray, params: np.ndarray, lbx: np.ndarray, ubx: n
            best: Best) -> tuple[np.ndarray, str]:
     """One IPOPT solve within ``lbx``/``ubx``, counted in ``best``: the solution vector and
     the IPOPT status."""
-    sol = nlp.solver(x0=x0, p=params, lbg=nlp.lbg, ubg=nlp.ubg, lbx=lbx, ubx=ubx)
+    with propagated():  # a Ctrl-C that CasADi catches inside IPOPT is raised again here
+        sol = nlp.solver(x0=x0, p=params, lbg=nlp.lbg, ubg=nlp.ubg, lbx=lbx, ubx=ubx)
     stats = nlp.solver.stats()
     best.starts += 1
     best.iterations += int(stats["iter_count"])
