@@ -96,6 +96,12 @@ def _range(text: str) -> range:
     return range(a, b)
 
 
+#: [s] the quickest search of one (n, seed) cell (n <= 3 on a 2-core machine: 15 in 1.5 s)
+SOLVE_S_MIN = 0.1
+#: Most (n, seed) searches one run may hold: a day of the quickest
+MAX_SOLVES = int(86400 / SOLVE_S_MIN)
+
+
 def _parser() -> Parser:
     p = Parser(prog="python -m analysis.records_check",
                description="Does the default compact search reach the best-known "
@@ -128,6 +134,11 @@ def _main(args) -> int:
     missing = [n for n in ns if n not in RECORDS]
     if missing:
         raise ValueError(f"--max-n: no record for n = {missing} (the table covers 1 .. 50)")
+    jobs = len(ns) * len(args.seeds)
+    if jobs > MAX_SOLVES:
+        raise ValueError(f"--seeds {args.seeds.start}:{args.seeds.stop}: {jobs} searches at "
+                         f">= {SOLVE_S_MIN:g} s each would take over a day; at most "
+                         f"{MAX_SOLVES // len(ns)} seeds for n = {ns[0]} .. {ns[-1]}")
     from planner.layouts.nlp import SearchBudget
 
     budget = SearchBudget(hops=args.hops)

@@ -10,9 +10,11 @@ from contextlib import nullcontext
 
 from analysis.experiment.scheduler import add_scheduler_options, scheduler_from
 from analysis.sensitivity.design import StudyConfig
-from analysis.sensitivity.params import LAWS, METHODS, NEVER_COLUMN, check_range_ends, load_ranges
-from planner.cli import (Parser, UsageError, add_scenario_option, nonnegative_int,
-                         output_path, positive_float, positive_int, run_main, scenario_from)
+from analysis.sensitivity.params import (LAWS, METHODS, NEVER_COLUMN, check_range_ends,
+                                         load_ranges)
+from planner.cli import (Parser, UsageError, add_force_option, add_scenario_option,
+                         nonnegative_int, output_path, positive_float, positive_int, run_main,
+                         scenario_from)
 
 __all__ = ["QUICK", "DEFAULTS", "main"]
 
@@ -54,6 +56,7 @@ def _parser():
     add_scenario_option(p)
     p.add_argument("--out", default="results/sensitivity", help="output folder")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_force_option(p)
     return p
 
 
@@ -87,6 +90,30 @@ def _config(args) -> StudyConfig:
         raise
 
 
+def _check_resources(cfg: StudyConfig, force: bool) -> None:
+    """Before any work: one batch of trials fits in memory, the design matrix fits, and (without
+    ``force``) the whole study's UAV-pair-steps stay under planner.resources' cap."""
+    import math
+
+    from baselines.registry import make_law
+    from planner.executor.engine import uses_sparse
+    from planner.resources import available_bytes, check_run, check_work, format_bytes
+
+    low = cfg.ranges.get("threat_speed", (cfg.scenario.threat_speed,))[0]
+    horizon = cfg.horizon_s or (cfg.scenario.track_length - cfg.scenario.intercept_distance) / low
+    steps = math.ceil(horizon / cfg.scenario.dt - 1e-9)
+    sparse = all(uses_sparse(make_law(a), cfg.scenario, cfg.n) for a in LAWS)
+    cost = check_run(cfg.trials, cfg.n, steps, force=True, trials_option="--trials-per-sample",
+                     n_option="--n", sparse=sparse)
+    design = 64.0 * cfg.evaluations * cfg.block  # X and its frames, float64, a few copies
+    if design > available_bytes():
+        raise UsageError(f"--samples {cfg.samples}: the design of {cfg.evaluations} evaluations "
+                         f"needs ~{format_bytes(design)}, more than this machine has free")
+    check_work(cfg.evaluations * len(LAWS) * cost.pair_steps, force=force,
+               what=f"--samples {cfg.samples} x --trials-per-sample {cfg.trials} at --n "
+                    f"{cfg.n}: the study", advice="fewer samples or trials, or a smaller --n")
+
+
 def _main(args) -> int:
     from analysis.sensitivity.indices import top_text
     from analysis.sensitivity.study import SMOKE_NOTE, run_study
@@ -94,6 +121,7 @@ def _main(args) -> int:
     out = output_path("--out", args.out, directory=True)
     sched = scheduler_from(args)  # checked; started (dask imported) only when running
     cfg = _config(args)
+    _check_resources(cfg, args.force)
     if cfg.smoke:
         print(SMOKE_NOTE)
     with sched or nullcontext():
