@@ -43,3 +43,19 @@ def test_records_check_refuses_more_than_a_day_of_searches(capsys):
     # the largest it names is accepted by the guard (one more is not)
     most = records_check.MAX_SOLVES // 50
     assert 50 * most <= records_check.MAX_SOLVES < 50 * (most + 1)
+
+
+def test_table1_refuses_more_than_a_day_even_with_force(tmp_path, capsys):
+    from analysis import table1
+
+    out = tmp_path / "t1"
+    t0 = time.perf_counter()
+    assert table1.main(["--trials", "1000000000", "--force", "--out", str(out)]) == 2
+    assert time.perf_counter() - t0 < 30
+    line = capsys.readouterr().err.strip()
+    assert line.startswith("error: --trials") and "at most --trials" in line, line
+    assert not out.exists()  # no chunk claimed, no lock file
+    # the largest it names, recomputed here: algorithms x 504 steps x sum of n^2 per trial
+    per_trial = len(table1.DEFAULT_ALGORITHMS) * 504 * sum(n * n for n in (5, 10, 15, 20, 25))
+    most = int(line.rsplit("at most --trials ", 1)[1].split()[0])
+    assert most * per_trial <= table1.DAY_PAIR_STEPS < (most + 1) * per_trial
