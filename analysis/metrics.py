@@ -195,6 +195,8 @@ def _audit_metrics(result: RunResult) -> dict:
 
 def run_metrics(result: RunResult) -> RunMetrics:
     """Metrics of every trial of ``result``."""
+    if not isinstance(result, RunResult):
+        raise ValueError(f"result must be a RunResult, got {type(result).__name__}")
     sc = result.scenario
     r = sc.safety_radius
     pos = result.final_pos

@@ -460,6 +460,8 @@ def _api_cases():
     from planner.model.rng import layout_rng
     from planner.model.scenario import load_scenario
     from analysis.compare import parse_sizes
+    from analysis.experiment.runner import run_experiment
+    from analysis.metrics import run_metrics
     from planner.export.geo import Origin
     from planner.faults import parse_loss
     from planner.layouts.base import Layout
@@ -704,6 +706,12 @@ def _api_cases():
          "slots_world"),
         ("Layout.from_dict list", lambda: Layout.from_dict([], SC), "layout"),
         ("compare.parse_sizes 5,5", lambda: parse_sizes("5,5"), "--sizes"),
+        # API types
+        ("Scenario.sample_starts rng str", lambda: SC.sample_starts(5, "rng"), "rng"),
+        ("run_metrics None", lambda: run_metrics(None), "result"),
+        ("run_experiment scenario str",
+         lambda: run_experiment(["hybrid"], [5], 1, 0, progress=False, scenario="x"),
+         "scenario"),
     ]
 
 

@@ -253,6 +253,8 @@ def run_experiment(algorithms: Iterable[Algorithm | str], sizes: Iterable[int], 
     chunk_trials = checks.count("chunk_trials", chunk_trials)
     if on_failure not in ("raise", "record"):
         raise ValueError(f"on_failure must be 'raise' or 'record', got {on_failure!r}")
+    if scenario is not None and not isinstance(scenario, Scenario):
+        raise ValueError(f"scenario must be a Scenario, got {type(scenario).__name__}")
     if isinstance(scheduler, str):
         with Scheduler(scheduler, workers) as sched:
             return run_experiment(algorithms, sizes, trials, seed, out_dir, progress,

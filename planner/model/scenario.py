@@ -256,7 +256,7 @@ class Scenario(TrackingMargin):
             The box cannot hold ``n`` points that far apart (no success within ``50 n +
             1000`` candidates).
         """
-        n = checks.count("n", n)
+        n, rng = checks.count("n", n), checks.generator("rng", rng)
         sep, (low, high) = self.start_separation, self.start_box()
         if sep == 0.0:
             return rng.uniform(low, high, size=(n, 3))
