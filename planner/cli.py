@@ -300,9 +300,26 @@ def output_path(option: str, value: str | None, *, directory: bool = False,
             raise UsageError(f"{option} {value!r}: folder {str(probe)!r} does not exist")
         if path.exists() and not os.access(path, os.W_OK):
             raise UsageError(f"{option} {value!r} is not writable")
-    if not os.access(probe, os.W_OK) or _read_only_fs(probe):
+    if not os.access(probe, os.W_OK) or _read_only_fs(probe) or not _can_create(probe):
         raise UsageError(f"{option} {value!r}: folder {str(probe)!r} is not writable")
     return path
+
+
+def _can_create(folder: Path) -> bool:
+    """Whether a file can be created (and removed) in ``folder``: /proc and /sys pass
+    ``os.access`` for root but refuse new files, which would fail only after the work."""
+    import tempfile
+
+    try:
+        fd, name = tempfile.mkstemp(prefix=".swarmbarrier-probe.", dir=folder)
+    except OSError:
+        return False
+    os.close(fd)
+    try:
+        os.unlink(name)
+    except OSError:
+        pass
+    return True
 
 
 def emit(json_option: str | None, doc: dict, text: Callable[[], str]) -> None:

@@ -219,6 +219,8 @@ def _cases() -> list[tuple[str, list[str], str]]:
         ("analysis.records_check", ["--json", ""], "--json"),
         ("analysis.bench", ["--json", ""], "--json"),
         ("analysis.safety_study", ["--json", ""], "--json"),
+        ("planner.solve", ["--json", "/proc/x.json"], "--json"),
+        ("analysis.compare", ["--out", "/proc/cmp"], "--out"),
     ]
     return c
 

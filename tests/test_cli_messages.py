@@ -78,3 +78,24 @@ def test_compare_refuses_a_repeated_sigma(capsys):
 
     assert compare.main(["--sigmas", "5,5.0"]) == 2
     assert "--sigmas" in _one_error(capsys.readouterr().err)
+
+
+@pytest.mark.parametrize("module,argv,option", [
+    ("planner.solve", ["--n", "3", "--method", "hex", "--json", "/proc/x.json"], "--json"),
+    ("planner.solve", ["--n", "3", "--method", "hex", "--json", "/sys/x.json"], "--json"),
+    ("analysis.compare", ["--sizes", "3", "--out", "/proc/cmp"], "--out"),
+    ("analysis.table1", ["--sizes", "3", "--trials", "1", "--out", "/proc/t1"], "--out"),
+])
+def test_a_folder_that_refuses_new_files_is_refused_before_work(module, argv, option, capsys):
+    """/proc and /sys pass os.access for root; the probe file shows they take no file."""
+    assert importlib.import_module(module).main(argv) == 2
+    line = _one_error(capsys.readouterr().err)
+    assert option in line and "is not writable" in line, line
+
+
+def test_the_writability_probe_leaves_nothing_behind(tmp_path):
+    from planner.cli import output_path
+
+    assert output_path("--json", str(tmp_path / "a.json")) == tmp_path / "a.json"
+    assert output_path("--out", str(tmp_path / "dir"), directory=True) == tmp_path / "dir"
+    assert list(tmp_path.iterdir()) == []
