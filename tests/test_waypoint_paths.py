@@ -71,7 +71,9 @@ def flown_along(corners: np.ndarray, ref: np.ndarray) -> np.ndarray:
     idx, k = [0], 0
     for c in corners[1:-1]:
         d = np.linalg.norm(ref[k:] - c, axis=1)
-        on = np.flatnonzero(d < 1e-4)
+        # a descent's top is written at its pad's latitude and longitude (vertical for the
+        # autopilot), off the local vertical by height x distance from the origin / R_earth
+        on = np.flatnonzero(d < 1e-4 + abs(c[2]) * np.hypot(c[0], c[1]) / 6.3e6)
         assert len(on), f"waypoint {c} is on no later sample (closest {d.min():.2e} m)"
         k += int(on[0])
         idx.append(k)
