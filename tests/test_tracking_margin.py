@@ -152,8 +152,8 @@ def test_zero_margin_is_the_unmargined_flight_bit_for_bit():
     base = Scenario(**BOX)
     assert base.separation == base.safe_distance and base.clearance == base.ground_clearance
     zero = Scenario(**BOX, tracking_margin=0.0)
-    prof = profile_from_dict({"name": "px4-multicopter", "tracking_margin": 0.55})
-    assert prof == BUILTIN["px4-multicopter"]  # its measured default reads back unmodified
+    prof = profile_from_dict({"name": "px4-multicopter", "tracking_margin": 0.0})
+    assert prof == BUILTIN["px4-multicopter"]  # its default reads back unmodified
     runs = [run(sc, 10, trial_rngs(7, 10, 2), record=True, horizon_s=15.0, kernel=k,
                 safety_filter=True) for sc in (base, zero) for k in ("numpy", "numba")]
     for a, b in ((runs[0], runs[2]), (runs[1], runs[3])):
@@ -177,8 +177,9 @@ def test_the_profile_default_is_the_margin_and_the_scenario_overrides_it():
     assert Scenario.from_dict(json.loads(json.dumps(sc.to_dict()))).effective_margin == 0.4
     # a start separation given explicitly stays what it was
     assert Scenario(start_separation=0.0).replace(tracking_margin=0.5).start_separation == 0.0
-    # the point mass keeps E = 0; the per-axis built-ins hold their measured errors
-    assert [p.tracking_margin for p in BUILTIN.values()] == [0.0, 0.55, 0.45]
+    # every built-in defaults to E = 0 (docs/model.md §3.7: no measured margin is yet one the
+    # vehicle keeps flying the plan made with it)
+    assert all(p.tracking_margin == 0.0 for p in BUILTIN.values())
     # a [vehicle] table sets it: a built-in with a measured margin reads back as modified
     px4 = profile_from_dict({"name": "px4-multicopter", "tracking_margin": 0.3})
     assert px4.name == "px4-multicopter (modified)" and px4.tracking_margin == 0.3

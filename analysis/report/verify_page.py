@@ -72,8 +72,15 @@ def phase_table(doc: dict) -> str:
 def _setting(doc: dict) -> str:
     dur = ("the whole mission" if doc["duration_s"] is None else
            f"its first {doc['duration_s']:g} s")
+    margins = {}
+    for row in doc["rows"]:  # the margin each profile's mission was planned with
+        if row.get("margin_m") is not None:
+            margins.setdefault(row["vehicle"], row["margin_m"])
+    planned = "; ".join(f"`{v}` planned with `--tracking-margin {e:g}`"
+                        for v, e in margins.items())
     return (f"{doc['n']} UAVs, the `{doc['method']}` layout from `--launch {doc['launch']}` "
-            f"pads, {dur}, RotorPy step {doc['sim_dt_s']:g} s, one trial per wind")
+            f"pads, {dur}, RotorPy step {doc['sim_dt_s']:g} s, one trial per wind"
+            + (f"; {planned}" if planned else ""))
 
 
 def _figures(doc: dict, prefix: str) -> str:

@@ -16,9 +16,9 @@ Contract used by the limiter, the safety filter, the references and the bounds:
 - ``acceptance_radius`` [m]: the autopilot's waypoint acceptance radius;
 - ``tracking_margin`` [m]: ``E``, the default bound on how far the real vehicle strays from
   its reference; the certificate then keeps ``d_safe + 2E`` between references
-  (:mod:`planner.model.margin`, docs/model.md §3.7). 0 for the point mass (the paper's
-  model); the per-axis built-ins hold the error measured in RotorPy flights of their default
-  ground mission, rounded up (docs/model.md §3.7).
+  (:mod:`planner.model.margin`, docs/model.md §3.7). 0 for every built-in: no margin is yet
+  one that the vehicle, flying the plan made with it, keeps (docs/verification.md); give one
+  with ``--tracking-margin``.
 
 The built-in profiles are :data:`BUILTIN` (the autopilots' documented defaults; docs/model.md
 §3.6 cites every parameter, its value, unit conversion, source file and commit).
@@ -121,11 +121,7 @@ BUILTIN: dict[str, VehicleProfile] = {
         jerk=4.0,  # MPC_JERK_AUTO [m/s^3]
         # MIS_TAKEOFF_ALT 2.5 m; earlier mission checks refuse a takeoff below NAV_ACC_RAD + 1 m
         min_takeoff_altitude=max(2.5, 2.0 + 1.0),
-        acceptance_radius=2.0,  # NAV_ACC_RAD, a multicopter's (rc.mc_defaults) [m]
-        # measured: RotorPy 3.0.0 (PX4 SIH quad-X, SE3 control) flying the default 50-UAV
-        # ground mission, 3-D max 0.545 m in 5 m/s wind (0.437 m in none), rounded up to
-        # the next 0.05 m (docs/model.md §3.7)
-        tracking_margin=0.55),
+        acceptance_radius=2.0),  # NAV_ACC_RAD, a multicopter's (rc.mc_defaults) [m]
     "ardupilot-copter": VehicleProfile(
         "ardupilot-copter",
         v_xy=1000 / 100,  # WPNAV_SPEED 1000 cm/s
@@ -136,10 +132,7 @@ BUILTIN: dict[str, VehicleProfile] = {
         a_down=100 / 100,  # WPNAV_ACCEL_Z
         jerk=1.0,  # WPNAV_JERK 1 m/s^3
         min_takeoff_altitude=100 / 100,  # NAV_TAKEOFF from the ground: >= 100 cm up
-        acceptance_radius=200 / 100,  # WPNAV_RADIUS 200 cm
-        # measured as px4's (same airframe model and controller, this profile's limits):
-        # 3-D max 0.414 m in 5 m/s wind (0.271 m in none), rounded up to the next 0.05 m
-        tracking_margin=0.45),
+        acceptance_radius=200 / 100),  # WPNAV_RADIUS 200 cm
 }
 
 _FIELDS = tuple(f.name for f in dataclasses.fields(VehicleProfile))
