@@ -13,6 +13,15 @@ import pytest
 from planner.interrupt import propagated
 
 
+@pytest.fixture(autouse=True)
+def foreground_sigint():
+    """SIGINT as a process started from a terminal has it (Python's default handler): a test
+    run started in the background inherits SIGINT ignored, which Python then leaves alone."""
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, before)
+
+
 def test_an_interrupt_swallowed_inside_the_block_is_raised_on_leaving():
     reached = []
     with pytest.raises(KeyboardInterrupt):
@@ -45,6 +54,7 @@ def test_a_caller_with_its_own_handler_keeps_it():
 
 _CHILD = textwrap.dedent("""
     import os, signal, sys, threading
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # as if started from a terminal
     import planner.layouts.search as search
     solve_once = search._solve
     def timed(*args, **kwargs):  # SIGINT 0.3 s into the first IPOPT solve
