@@ -28,7 +28,7 @@ import os
 import time
 
 from planner.cli import (Parser, add_scenario_option, emit, output_path,
-                         positive_int, run_main, scenario_from)
+                         positive_int, ranged_int, run_main, scenario_from)
 
 __all__ = ["main", "bench", "CASES", "scaled_engagement", "growth_exponent", "loop_ratio",
            "format_report"]
@@ -339,7 +339,7 @@ def format_report(report: dict) -> str:
 
 def _parser() -> Parser:
     p = Parser(prog="python -m analysis.bench", description=__doc__.split("\n\n")[0])
-    p.add_argument("--repeat", type=_repeat, default=3,
+    p.add_argument("--repeat", type=ranged_int(1, MAX_REPEAT), default=3,
                    help=f"runs per case, best kept (1 .. {MAX_REPEAT})")
     p.add_argument("--max-n", type=_max_n, default=1000, metavar="N",
                    help=f"skip the cases with more than N UAVs (>= {LOOP_N}; the cases are "
@@ -348,13 +348,6 @@ def _parser() -> Parser:
     p.add_argument("--json", metavar="PATH", help="write the report as JSON ('-' = stdout)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
-
-
-def _repeat(text: str) -> int:
-    value = positive_int(text)
-    if value > MAX_REPEAT:
-        raise argparse.ArgumentTypeError(f"must be <= {MAX_REPEAT}, got {value}")
-    return value
 
 
 def _max_n(text: str) -> int:

@@ -36,7 +36,7 @@ import sys
 import tempfile
 import time
 
-from planner.cli import Parser, emit, output_path, positive_int, run_main
+from planner.cli import Parser, emit, output_path, ranged_int, run_main
 
 __all__ = ["main", "startup_report", "format_report", "COMMANDS", "HEAVY_MODULES"]
 
@@ -239,19 +239,10 @@ def format_report(report: dict) -> str:
 
 def _parser() -> Parser:
     p = Parser(prog="python -m analysis.bench_startup", description=__doc__.split("\n\n")[0])
-    p.add_argument("--repeat", type=_repeat, default=3,
+    p.add_argument("--repeat", type=ranged_int(1, MAX_REPEAT), default=3,
                    help=f"processes per measurement, least CPU kept (1 .. {MAX_REPEAT})")
     p.add_argument("--json", metavar="PATH", help="write the report as JSON ('-' = stdout)")
     return p
-
-
-def _repeat(text: str) -> int:
-    import argparse
-
-    value = positive_int(text)
-    if value > MAX_REPEAT:
-        raise argparse.ArgumentTypeError(f"must be <= {MAX_REPEAT}, got {value}")
-    return value
 
 
 def main(argv: list[str] | None = None) -> int:

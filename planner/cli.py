@@ -114,6 +114,16 @@ def nonnegative_int(text: str) -> int:
     return _int(text, 0)
 
 
+def ranged_int(low: int, high: int) -> Callable[[str], int]:
+    """argparse type: an integer in ``[low, high]``."""
+    def parse(text: str) -> int:
+        value = _int(text, low)
+        if value > high:
+            raise argparse.ArgumentTypeError(f"must be <= {high}, got {value}")
+        return value
+    return parse
+
+
 def positive_float(text: str) -> float:
     """argparse type: a finite real > 0."""
     try:
