@@ -321,6 +321,12 @@ def _stored(parts: Path) -> list[Path]:
     return [p for p in parts.glob("*.parquet") if not p.name.startswith(".")]
 
 
+def _terminal_sigint():
+    """In the child before it starts: SIGINT as a terminal's foreground process has it (a test
+    run started in the background hands its children SIGINT ignored, which Python keeps)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="uses /proc")
 @pytest.mark.parametrize("how", ["ctrl-c", "kill"])
 def test_an_interrupted_dask_run_resumes_with_only_the_missing_chunks(cluster, tmp_path, how):
@@ -341,7 +347,8 @@ def test_an_interrupted_dask_run_resumes_with_only_the_missing_chunks(cluster, t
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(hook), str(ROOT)]),
            "SWARMBARRIER_TEST_GATE": str(gate), "SWARMBARRIER_TEST_GATED_CHUNK": "pure-apf:4:0"}
     proc = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, env=env, start_new_session=True)
+                            text=True, env=env, start_new_session=True,
+                            preexec_fn=_terminal_sigint)
     total = len(algs) * len(sizes)
     deadline = time.monotonic() + SAFETY_S
     while len(_stored(out / "parts")) < total - 1 or not Path(f"{gate}.started").exists():

@@ -382,13 +382,20 @@ def test_workers_end_when_their_parent_is_killed(runner_script, tmp_path):
 
 
 # ---------------------------------------------------------------------------- Ctrl-C
+def _terminal_sigint():
+    """In the child before it starts: SIGINT as a terminal's foreground process has it (a test
+    run started in the background hands its children SIGINT ignored, which Python keeps)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_ctrl_c_in_table1_leaves_a_clean_resumable_store(tmp_path):
     out = tmp_path / "out"
     args = [sys.executable, "-m", "analysis.table1", "--trials", "2", "--sizes", "5,6,7,8",
             "--algorithms", "hybrid,pure-apf,ipso", "--out", str(out), "--no-progress"]
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     proc = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, env=env, start_new_session=True)
+                            text=True, env=env, start_new_session=True,
+                            preexec_fn=_terminal_sigint)
     _wait_for(lambda: list((out / "parts").glob("*.parquet")), "a first part", [proc])
     os.killpg(proc.pid, signal.SIGINT)  # as the terminal does: the whole process group
     _, err = proc.communicate(timeout=SAFETY_S)
