@@ -212,35 +212,7 @@ def test_from_dict_without_derived_refuses_them():
         Scenario.from_dict({"t_arrive": Scenario().t_arrive}, derived=False)
 
 
-# ------------------------------------------------------------------ CLI options
-@pytest.mark.parametrize("module,argv,name", [
-    ("planner.simulate", ["--lose", "inf@10"], "--lose"),
-    ("planner.simulate", ["--lose", "1e400@10"], "--lose"),
-    ("planner.simulate", ["--lose", "1e308@10"], "--lose"),
-    ("planner.simulate", ["--lose", "nan@10"], "--lose"),
-    ("planner.simulate", ["--lose", "1e400%@10"], "--lose"),
-    ("planner.simulate", ["--lose", "2@1e400"], "--lose"),
-    ("planner.solve", ["--tracking-margin", "1e308"], "tracking_margin"),
-    ("planner.simulate", ["--tracking-margin", "1e308"], "tracking_margin"),
-    ("planner.solve", ["--min-altitude", "1e308"], "min_altitude"),
-    ("planner.solve", ["--launch", "grid", "--hold", "1e308"], "--hold"),
-    ("planner.solve", ["--launch", "grid:1e308"], "--launch"),
-    ("planner.solve", ["--launch", "grid:1e5"], "--launch"),
-    ("planner.solve", ["--export", "EXP", "--origin", "47,8,1e308"], "--origin"),
-    ("planner.solve", ["--export", "EXP", "--origin", "47,8,400", "--ceiling", "1e308"],
-     "--ceiling"),
-    ("planner.solve", ["--export", "EXP", "--origin", "47,8,400", "--show-scale", "1e308"],
-     "--show-scale"),
-    ("planner.solve", ["--export", "EXP", "--origin", "47,8,400", "--show-scale", "1e-320"],
-     "--show-scale"),
-])
-def test_a_cli_number_out_of_range_is_one_line_before_any_work(module, argv, name, tmp_path,
-                                                               monkeypatch, capsys):
-    monkeypatch.chdir(tmp_path)
-    rc, err = _main(module, ["--n", "3"] + argv, capsys)
-    assert rc == 2
-    _one_error(err, name)
-    assert not list(tmp_path.iterdir()), "a refused run wrote something"
+# CLI options out of range: rows of tests/test_bad_input.py's CLI_CASES
 
 
 @pytest.mark.parametrize("text,key", [

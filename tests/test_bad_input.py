@@ -197,6 +197,8 @@ def _cases() -> list[tuple[str, list[str], str]]:
         ("planner.simulate", ["--lose", "1e400@10"], "--lose"),
         ("planner.simulate", ["--lose", "1e308@10"], "--lose"),
         ("planner.simulate", ["--lose", "2@1e400"], "--lose"),
+        ("planner.simulate", ["--lose", "nan@10"], "--lose"),
+        ("planner.simulate", ["--lose", "1e400%@10"], "--lose"),
         ("planner.solve", ["--tracking-margin", "1e308"], "tracking_margin"),
         ("planner.simulate", ["--tracking-margin", "1e308"], "tracking_margin"),
         ("planner.solve", ["--min-altitude", "1e308"], "min_altitude"),

@@ -238,10 +238,9 @@ def limit_velocity(pos: np.ndarray, vel: np.ndarray, v_star: np.ndarray, hoverin
                           capture_speed=sc.arrive_speed_tolerance, a_max=prof.a_xy, dt=dt,
                           profile=prof)
     c = _clamp(vel, v, prof, dt)
-    if land is not None and np.any(land):
-        c = np.where(land[..., None], v, c)  # exact: within both limits by construction
     floor = None
     if land is not None and np.any(land):
+        c = np.where(land[..., None], v, c)  # exact: within both limits by construction
         c, floor = _onto_floor(pos, c, goal, land, sc.clearance, dt)
     u = _candidate_corridor(c, prof, dt)
     accept = _clears_ground(pos, u, sc)
