@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Callable
 
 __all__ = ["UsageError", "Parser", "HelpFormatter", "run_main", "positive_int", "nonnegative_int",
-           "positive_float", "nonnegative_float", "ranged_float", "add_scenario_option",
+           "ranged_int", "positive_float", "nonnegative_float", "ranged_float", "add_scenario_option",
            "add_force_option",
            "add_vehicle_option", "vehicle_arg", "scenario_from", "with_margin", "output_path",
            "emit"]

@@ -88,19 +88,16 @@ def _row(vehicle: str, wind: str, doc: dict, cpu_s: float, wall_s: float) -> dic
 def _fly(vehicle: str, plan: Path, winds: list[str], args, work: Path, out: Path,
          figure_at: int, say) -> list[dict]:
     """Every wind's flight of one mission (its flown reference computed once)."""
-    from planner.mission.mission import Mission
     from planner.verify.cli import parse_args, run
-    from planner.verify.reference import from_mission
+    from planner.verify.reference import load_reference
 
-    ref, rows = None, []
+    ref, rows = load_reference(plan), []  # a bad mission is an error, not a refusal
     for k, wind in enumerate(winds):
         argv = ["--plan", str(plan), "--wind", wind, "--sim-dt", args.sim_dt, "--out",
                 str(work / f"{vehicle}-{k}")]
         if args.duration is not None:
             argv += ["--duration", str(args.duration)]
         try:
-            if ref is None:
-                ref = from_mission(Mission.load(plan), str(plan))
             c0, w0 = time.process_time(), time.perf_counter()
             doc, _ = run(parse_args(argv), ref)
         except ValueError as exc:  # the airframe cannot fly the profile: say so

@@ -330,9 +330,10 @@ class Neighbourhood:
                 out[b[k], i[k]] = j[k]
                 best[b[k], i[k]] = d[k]
                 lost = ~self.static & ~(best <= self.covered[:, None])
-                for tb in np.flatnonzero(np.any(lost, axis=1)):
+                lost_trials = np.flatnonzero(np.any(lost, axis=1))
+                if len(lost_trials):
                     from scipy.spatial import cKDTree
-
+                for tb in lost_trials:
                     idx = np.flatnonzero(lost[tb])
                     _, nb = cKDTree(self.pos[tb]).query(self.pos[tb, idx], k=2)
                     own = nb[:, 0] == idx  # its own index first unless another coincides

@@ -97,8 +97,10 @@ class Layout:
         plane = checks.finite_array("slots_plane", d.get("slots_plane"), (2,))
         if plane.ndim != 2 or len(plane) == 0:
             raise ValueError(f"slots_plane must be a non-empty (n, 2) array, got {plane.shape}")
-        if np.max(np.abs(plane)) > 1e6:  # planner.model.admissible.COORD_MAX_M
-            raise ValueError("slots_plane: a slot lies over 1e6 m from T1")
+        from planner.model.admissible import COORD_MAX_M
+
+        if np.max(np.abs(plane)) > COORD_MAX_M:
+            raise ValueError(f"slots_plane: a slot lies over {COORD_MAX_M:g} m from T1")
         checks.separated_points("slots_plane (an infeasible layout)", plane,
                                 2.0 * scenario.safety_radius, rel_tol=1e-9)
         world = scenario.to_world(plane)

@@ -37,10 +37,11 @@ MAX_LIFT_ROUNDS = 200
 
 def approach_clearance(scenario) -> float:
     """[m] The least distance from a UAV's return line to another UAV's return point:
-    ``d_safe + 2E`` (the pair distance the filter keeps) plus twice the filter's margin."""
-    from planner.executor.limiter import FILTER_MARGIN_M
+    ``d_safe + 2E`` (the pair distance the filter keeps) plus twice the filter's margin, the
+    same clearance as two pads' (:func:`planner.mission.pads.least_spacing`)."""
+    from planner.mission.pads import least_spacing
 
-    return scenario.separation + 2 * FILTER_MARGIN_M
+    return least_spacing(scenario)
 
 
 def segment_point_distances(starts, ends, points) -> tuple[np.ndarray, np.ndarray]:
