@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
+import os
 
 import pytest
 
@@ -339,9 +340,13 @@ def test_a_figure_that_cannot_be_written_names_the_figure(tmp_path):
     def small_files():
         resource.setrlimit(resource.RLIMIT_FSIZE, (4096, 4096))
 
+    # No bytecode from this process: under the limit Python writes a .pyc cut at 4096 bytes
+    # (importlib ignores a short write) and renames it into the checkout's __pycache__,
+    # where every later import of that module fails with 'marshal data too short'
+    env = {**os.environ, "PYTHONDONTWRITEBYTECODE": "1"}
     proc = subprocess.run([sys.executable, "-m", "planner.solve", "--n", "3", "--method", "hex",
                            "--plot", str(figure)], capture_output=True, text=True, timeout=120,
-                          cwd=tmp_path, preexec_fn=small_files)
+                          cwd=tmp_path, preexec_fn=small_files, env=env)
     assert proc.returncode == 1, proc.stderr
     line = _one_error_line(proc.stderr, str(figure))
     assert "File too large" in line
