@@ -38,6 +38,21 @@ SLOW_CASES = {
         "a second 50-UAV mission export (px4 stays)",
     "test_mission_files_follow_the_firmware_and_the_profile[px4_amsl]":
         "a third 50-UAV mission export (px4 stays)",
+    # the larger cases of a property the default tier checks on smaller ones
+    "test_compact_reaches_packing_record_with_default_budget[15]": "n = 15 (up to 13 stay)",
+    "test_compact_reaches_packing_record_with_default_budget[20]": "n = 20 (up to 13 stay)",
+    "test_capture_not_below_hex_or_compact[24-2.5]": "n = 24 (n = 12, 16 stay)",
+    "test_capture_not_below_hex_or_compact[30-8.0]": "n = 30 (n = 12, 16 stay)",
+    "test_full_runs_agree[law0-sc0-200]": "N = 200 (N = 30, 40 stay)",
+    "test_full_runs_agree[law2-sc2-200]": "N = 200 (N = 30, 40 stay)",
+    "test_planned_flight_agrees[200-1]": "N = 200 (N = 5 stays)",
+    "test_hybrid_every_step_agrees[sc0-200-1-120]": "N = 200 (N = 12, 30 stay)",
+    "test_other_layouts_and_seeds_get_home[0.4-Method.COMPACT-1-20]":
+        "a 20-UAV compact mission (the grid one stays)",
+    "test_timed_references_keep_every_pair_apart_within_the_profile"
+    "[ardupilot-ardupilot-copter]": "a second firmware's export (px4 stays)",
+    "test_four_of_twenty_lost_reform_a_sixteen_disk_barrier[50.0]":
+        "a second loss time (22 s stays)",
 }
 SLOW_TESTS.update({
     "test_ctrl_c_in_table1_leaves_a_clean_resumable_store":
@@ -45,6 +60,7 @@ SLOW_TESTS.update({
     "test_resume_after_interruption": "an experiment interrupted and resumed in a subprocess",
     "test_default_search_above_the_switch_is_feasible_and_deterministic":
         "two default searches above the near-pair switch",
+    "test_json_report_up_to_n_25": "a benchmark run, the plain-Python loop reference included",
 })
 
 
