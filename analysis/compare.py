@@ -282,7 +282,7 @@ def _sigmas(text: str) -> list[float]:
 def _check_work(args, sc) -> None:
     """sigma against R_s, layout sizes and the execution rows' work, before any work."""
     from planner.model import checks
-    from planner.resources import check_layout_size, check_run
+    from planner.resources import check_layout_size, check_nlp_total, check_run
 
     for option, values in (("--sigma", [args.sigma]), ("--sigmas", args.sigmas)):
         for v in values:
@@ -292,6 +292,12 @@ def _check_work(args, sc) -> None:
                 raise UsageError(f"{option}: {exc}") from None
     for option, sizes in (("--sizes", args.sizes), ("--capture-sizes", args.capture_sizes)):
         check_layout_size(max(sizes), Method, force=args.force, option=option)
+    try:  # every size's compact and capture search, and the capture sweep over sigma
+        check_nlp_total({"compact": list(args.sizes),
+                         "capture": list(args.sizes) + list(args.capture_sizes)
+                         * len(args.sigmas)}, what="--sizes/--capture-sizes")
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
     try:  # the largest execution row, and all of them together
         check_run(args.trials, max(args.sizes), sc.arrive_steps, force=True,
                   trials_option="--trials", n_option="--sizes n =")

@@ -172,7 +172,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def _main(args) -> int:
     from planner.io import atomic_write, write_json
-    from planner.resources import MAX_NLP_N, check_layout_size
+    from planner.resources import MAX_NLP_N, check_layout_size, check_nlp_total
 
     out = output_path("--out", args.out, directory=True)
     sc = scenario_from(args)
@@ -183,6 +183,7 @@ def _main(args) -> int:
         for n in ns:
             check_layout_size(n, [method], force=args.force,
                               option=f"--{method}-n")
+    check_nlp_total(sizes, what="--compact-n/--capture-n")
     from planner.model import checks
 
     checks.sigma("--sigma", args.sigma, sc.safety_radius)

@@ -186,7 +186,7 @@ def plot(rows: list[dict], scenario, path) -> None:
 def _check_work(args, scenario, sizes, boxes, algorithms) -> None:
     """Every box must be a valid scenario, each chunk must fit in memory and (without
     --force) the whole study must stay under the work cap, before any work."""
-    from planner.resources import check_layout_size, check_run, check_work
+    from planner.resources import check_layout_size, check_nlp_total, check_run, check_work
 
     for box in boxes:
         if BOXES[box] is not None:
@@ -197,6 +197,7 @@ def _check_work(args, scenario, sizes, boxes, algorithms) -> None:
     planned = [a.layout_method for a in algorithms if a.planned]
     if planned:
         check_layout_size(max(sizes), planned, force=args.force, option="--sizes")
+        check_nlp_total({m: sizes for m in planned}, what="--sizes")
     steps = scenario.arrive_steps
     check_run(min(args.chunk, args.trials), max(sizes), steps, force=True,
               trials_option="--chunk", n_option="--sizes n =")

@@ -243,12 +243,13 @@ def _write_tables(cfg: _Config, comp, md_head: str) -> list[Path]:
 def _check_resources(cfg, force: bool) -> None:
     """Refuse, before any work, a sweep whose chunks would not fit in memory or whose total
     work is over the cap (:mod:`planner.resources`), naming ``--sizes`` and ``--trials``."""
-    from planner.resources import check_layout_size, check_run, check_work
+    from planner.resources import check_layout_size, check_nlp_total, check_run, check_work
 
     steps = cfg.scenario.arrive_steps
     planned = [a.layout_method for a in cfg.algorithms if a.planned]
     if planned:
         check_layout_size(max(cfg.sizes), planned, force=force, option="--sizes")
+        check_nlp_total({m: cfg.sizes for m in planned}, what="--sizes")
     for n in cfg.sizes:  # one chunk of at most 50 trials is simulated at a time
         check_run(min(cfg.trials, 50), n, steps, force=True, trials_option="--trials",
                   n_option="--sizes n =")

@@ -179,11 +179,12 @@ def distinct_list(text: str, what: str, parse, *, allow_empty: bool = False) -> 
 
 
 def add_force_option(parser: argparse.ArgumentParser) -> None:
-    """``--force``: run past the work caps of :mod:`planner.resources` (never past memory)."""
+    """``--force``: run past the work caps of :mod:`planner.resources` (never past memory
+    or a day of estimated work)."""
     parser.add_argument(
         "--force", action="store_true",
         help="run even when the estimated work is over the cap of planner.resources (a run "
-             "that does not fit in memory is still refused)")
+             "that does not fit in memory, or is estimated at over a day, is still refused)")
 
 
 def add_scenario_option(parser: argparse.ArgumentParser) -> None:

@@ -37,7 +37,8 @@ from planner.model import checks
 __all__ = ["BASE_BYTES", "PAIR_BYTES", "UAV_BYTES", "TRAJECTORY_BYTES", "MAX_PAIR_STEPS",
            "MAX_STEPS", "RunCost", "run_cost", "available_bytes", "check_run", "max_trials",
            "max_n", "format_bytes", "PAIR_STEPS_PER_S", "DAY_PAIR_STEPS", "MAX_LAYOUT_N",
-           "MAX_NLP_N", "check_layout_size", "check_work"]
+           "MAX_NLP_N", "NLP_SECONDS_AT_CAP", "NLP_GROWTH", "DAY_S", "nlp_seconds",
+           "nlp_day_n", "check_nlp_total", "check_layout_size", "check_work"]
 
 BASE_BYTES = 100e6  #: [B] the process before any array (interpreter, numpy, scipy)
 PAIR_BYTES = 160.0  #: [B] per UAV pair per trial (measured 103..152)
@@ -55,7 +56,8 @@ MAX_PAIR_STEPS = 1e10
 PAIR_STEPS_PER_S = 6e6
 #: Most UAV-pair-steps of one job even with ``--force``: a day at that rate (``--force``
 #: lifts :data:`MAX_PAIR_STEPS`, never this)
-DAY_PAIR_STEPS = 86400 * PAIR_STEPS_PER_S
+DAY_S = 86400.0  #: [s] the longest job a guard lets through, even with ``--force``
+DAY_PAIR_STEPS = DAY_S * PAIR_STEPS_PER_S
 #: Step cap without ``--force`` (about 1 ms of per-step overhead each: ~20 minutes).
 MAX_STEPS = 1_000_000
 #: Largest layout the planner builds without ``--force`` (lattice methods and bounds: the
@@ -67,6 +69,17 @@ MAX_LAYOUT_N = 2000
 #: n = 250..900 in 1.3..35 s, capture n = 250..800 in 11..41 s, its compact seed included).
 #: Above them the rounds vary more: compact n = 1000 took 129 s (8 trust-region rounds).
 MAX_NLP_N = {"compact": 900, "capture": 800}
+#: [s] one default search at the cap of :data:`MAX_NLP_N`, and the growth exponent above it:
+#: the day guard (:func:`nlp_seconds`), which ``--force`` never lifts, estimates a search at
+#: ``n`` as ``NLP_SECONDS_AT_CAP[m] * (n / MAX_NLP_N[m]) ** NLP_GROWTH``. Measured with
+#: ``python -m analysis.nlp_scale --compact-n 450,900 --capture-n 400,800`` (seed 0, the
+#: default scenario, 2 quiet cores): compact 5.9 s in 200 IPOPT iterations at n = 450 and
+#: 37.2 s in 467 at 900; capture 45.0 s in 1566 at 400 and 42.2 s in 568 at 800. The time of
+#: one iteration grew as n^1.44 (compact) and n^1.37 (capture); the iteration count grew for
+#: compact and fell for capture, so the model grows by the least per-iteration exponent
+#: alone (the whole compact search grew as n^2.66): an estimate that errs short.
+NLP_SECONDS_AT_CAP = {"compact": 37.2, "capture": 42.2}
+NLP_GROWTH = 1.37
 
 
 @dataclass(frozen=True)
@@ -262,6 +275,12 @@ def check_layout_size(n: int, methods, *, force: bool = False, option: str = "--
         raise ValueError(f"{option} {n} needs ~{format_bytes(need)} for its n x n assignment "
                          f"problems; this machine has {format_bytes(free)} free: at most "
                          f"{option} {int(math.sqrt(max(free - 100e6, 0) / 64))}")
+    for m in names:
+        if m in MAX_NLP_N and nlp_seconds(n, m) > DAY_S:
+            raise ValueError(f"{option} {n}: one {m} search is estimated at "
+                             f"~{nlp_seconds(n, m) / 3600:.3g} h, over a day even at the "
+                             f"fastest measured rate (--force lifts only the cap at n = "
+                             f"{MAX_NLP_N[m]}): at most {option} {nlp_day_n(m)}")
     if force:
         return
     over = [m for m in names if m in MAX_NLP_N and n > MAX_NLP_N[m]]
@@ -272,3 +291,31 @@ def check_layout_size(n: int, methods, *, force: bool = False, option: str = "--
     if n > MAX_LAYOUT_N:
         raise ValueError(f"{option} {n} is over the planner's cap of {MAX_LAYOUT_N} "
                          "(layouts, bounds and n x n assignments): give a smaller n or --force")
+
+
+def nlp_seconds(n: int, method: str) -> float:
+    """Estimated seconds [s] of one default ``compact`` or ``capture`` search at ``n`` slots
+    (:data:`NLP_SECONDS_AT_CAP`, :data:`NLP_GROWTH`): a lower estimate, for the day guard."""
+    return NLP_SECONDS_AT_CAP[method] * (n / MAX_NLP_N[method]) ** NLP_GROWTH
+
+
+def nlp_day_n(method: str) -> int:
+    """Largest ``n`` whose estimated search (:func:`nlp_seconds`) takes at most a day."""
+    n = int(MAX_NLP_N[method] * (DAY_S / NLP_SECONDS_AT_CAP[method]) ** (1.0 / NLP_GROWTH))
+    while nlp_seconds(n + 1, method) <= DAY_S:  # the float root may land one short or over
+        n += 1
+    while nlp_seconds(n, method) > DAY_S:
+        n -= 1
+    return n
+
+
+def check_nlp_total(sizes: dict, *, what: str) -> None:
+    """Refuse, even with ``--force``, layout searches (``{method: [n, ...]}``, methods by name
+    or ``Method``; those without an NLP cost nothing here) estimated at more than a day in
+    all (:func:`nlp_seconds`); ``what`` names the options."""
+    names = {getattr(m, "value", m): ns for m, ns in sizes.items()}
+    total = sum(nlp_seconds(n, m) for m, ns in names.items() if m in MAX_NLP_N for n in ns)
+    if total > DAY_S:
+        raise ValueError(f"{what}: the searches are estimated at ~{total / 3600:.3g} h in all, "
+                         "over a day even at the fastest measured rate: give fewer or smaller "
+                         "sizes")
