@@ -4,14 +4,13 @@ and the resource guards)."""
 
 from __future__ import annotations
 
-import math
 import re
 
 from planner.cli import (Parser, UsageError, add_force_option, add_scenario_option,
                          add_vehicle_option, nonnegative_float, nonnegative_int, output_path,
                          positive_float, positive_int, ranged_float)
 from planner.export.mavlink import ALTITUDE_FRAMES, FIRMWARES
-from planner.model.admissible import COORD_MAX_M, PAD_EXTENT_MAX_M
+from planner.model.admissible import COORD_MAX_M
 
 __all__ = ["METHODS", "build_parser", "origin_arg", "launch_arg", "negative_origin",
            "checked_outputs", "checked_work"]
@@ -195,7 +194,6 @@ def checked_outputs(args) -> None:
 def checked_work(args, sc) -> None:
     """Scenario-dependent checks and the resource guards, before any work."""
     from planner.model import checks
-    from planner.model.admissible import STEPS_MAX
     from planner.resources import check_layout_size, check_run, check_work
 
     try:
@@ -203,14 +201,21 @@ def checked_work(args, sc) -> None:
     except ValueError as exc:  # the scenario's R_s may be what is off, not --sigma
         raise UsageError(f"--{exc} (R_s = the scenario's safety_radius {sc.safety_radius:g} m; "
                          "--sigma is 5 m when not given)") from None
-    if args.hold is not None and (sc.t_arrive + args.hold) / sc.dt > STEPS_MAX:
-        raise UsageError(f"--hold {args.hold:g} s: the mission until t_arrive + hold would "
-                         f"be over {STEPS_MAX:g} control steps of dt = {sc.dt:g} s")
+    if args.hold is not None:
+        from planner.mission.mission import check_hold
+
+        try:
+            check_hold(sc, args.hold, "--hold")
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
     spacing = getattr(args.launch, "spacing", None)
-    if spacing is not None and spacing * (math.ceil(math.sqrt(args.n)) - 1) > PAD_EXTENT_MAX_M:
-        raise UsageError(f"--launch grid:{spacing:g}: {args.n} pads at that spacing span over "
-                         f"{PAD_EXTENT_MAX_M:g} m (a launch site, not a region: the missions "
-                         "from pads that far apart would not fit in memory)")
+    if spacing is not None:
+        from planner.mission.pads import check_grid_extent
+
+        try:
+            check_grid_extent(args.n, spacing)
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
     check_layout_size(args.n, args.method or METHODS, force=args.force)
     if args.simulate:  # memory of one batch; work of every batch (online + each layout)
         from baselines.registry import make_law

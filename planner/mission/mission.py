@@ -55,7 +55,7 @@ from planner.model import checks
 from planner.plans import Plan
 
 __all__ = ["Mission", "Phase", "TimedReference", "make_mission", "MISSION_FORMAT", "PHASES",
-           "LOWEST_TAKEOFF_M", "STOP_STEPS"]
+           "LOWEST_TAKEOFF_M", "STOP_STEPS", "check_hold"]
 
 #: Identifies a mission file (and its version) in its ``format`` key.
 MISSION_FORMAT = "swarmbarrier-mission/1"
@@ -274,7 +274,7 @@ class Mission:
                       layers.astype(np.int64),
                       checks.positive(f"{source}: layer_step_m", doc.get("layer_step_m")),
                       assignment.astype(np.int64),
-                      _hold(plan.scenario, doc.get("hold_s"), f"{source}: hold_s"),
+                      check_hold(plan.scenario, doc.get("hold_s"), f"{source}: hold_s"),
                       checks.positive(f"{source}: makespan_from_ground_s",
                                       saved.get("makespan_from_ground_s"), allow_zero=True),
                       saved.get("makespan_exact"), saved.get("makespan_method"))
@@ -330,7 +330,7 @@ def _check_derived(mission: Mission, source: str) -> None:
                          f"{bool(b.exact)}, {b.method!r}); was the mission edited?")
 
 
-def _hold(scenario, value, name: str) -> float:
+def check_hold(scenario, value, name: str) -> float:
     """A hold [s] >= 0 whose end, ``t_arrive + hold``, is at most ``STEPS_MAX`` steps."""
     from planner.model.admissible import STEPS_MAX
 
@@ -383,7 +383,7 @@ def make_mission(plan: Plan, pads, *, hold_s: float = 0.0, pad_spacing_m: float,
     if takeoff_altitude_m is None:
         takeoff_altitude_m = max(LOWEST_TAKEOFF_M, sc.profile.min_takeoff_altitude)
     h = _takeoff_altitude(sc, takeoff_altitude_m, "takeoff_altitude_m")
-    hold_s = _hold(sc, hold_s, "hold_s")
+    hold_s = check_hold(sc, hold_s, "hold_s")
     slots = plan.layout.slots_world
     step = 2 * sc.safety_radius
     layers = pad_layers(pads, step)

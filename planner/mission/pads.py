@@ -107,16 +107,23 @@ def parse_launch(text: str) -> LaunchSpec:
     return LaunchSpec("file", path=text)
 
 
+def check_grid_extent(n: int, spacing: float) -> None:
+    """Refuse a grid of ``n`` pads at ``spacing`` [m] spanning over
+    :data:`~planner.model.admissible.PAD_EXTENT_MAX_M` (before any pad is laid)."""
+    from planner.model.admissible import PAD_EXTENT_MAX_M
+
+    if spacing * (math.ceil(math.sqrt(n)) - 1) > PAD_EXTENT_MAX_M:
+        raise ValueError(f"--launch grid:{spacing:g}: {n} pads at that spacing span over "
+                         f"{PAD_EXTENT_MAX_M:g} m (a launch site, not a region: the missions "
+                         "from pads that far apart would not fit in memory)")
+
+
 def grid_pads(scenario, n: int, spacing: float = DEFAULT_SPACING_M) -> np.ndarray:
     """``(n, 3)`` pads on the ground: the first ``n`` points, row by row, of a grid of
     ``ceil(sqrt(n))`` columns at ``spacing`` [m], centred below the start box's centre."""
-    from planner.model.admissible import PAD_EXTENT_MAX_M
-
     n = checks.count("n", n)
     spacing = checks.positive("--launch grid spacing", spacing)
-    if spacing * (math.ceil(math.sqrt(n)) - 1) > PAD_EXTENT_MAX_M:
-        raise ValueError(f"--launch grid:{spacing:g}: {n} pads at that spacing span over "
-                         f"{PAD_EXTENT_MAX_M:g} m (a launch site, not a region)")
+    check_grid_extent(n, spacing)
     if spacing < least_spacing(scenario):
         raise ValueError(f"--launch grid:{spacing:g}: pads must be more than d_safe + 2E = "
                          f"{scenario.separation:g} m apart to climb side by side (the "

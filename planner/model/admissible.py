@@ -25,9 +25,11 @@ settable.
 
 from __future__ import annotations
 
+from planner.model import checks
+
 __all__ = ["COORD_MAX_M", "LENGTH_MIN_M", "SPEED_MIN", "SPEED_MAX", "ACCEL_MIN", "ACCEL_MAX",
-           "DT_MIN", "STEPS_MAX", "GAIN_MAX", "PAD_EXTENT_MAX_M", "DERIVED", "check_fields", "check_derived", "split_keys",
-           "check_derived_keys"]
+           "DT_MIN", "STEPS_MAX", "GAIN_MAX", "PAD_EXTENT_MAX_M", "DERIVED", "check_fields",
+           "check_derived", "split_keys", "check_derived_keys"]
 
 COORD_MAX_M = 1e6  #: [m] largest |coordinate| and largest length
 LENGTH_MIN_M = 1e-6  #: [m] smallest positive length
@@ -54,12 +56,6 @@ _LENGTHS0 = ("min_altitude", "ground_clearance", "start_separation", "tracking_m
 _COORDS = ("p_start", "p_end", "start_low", "start_high")
 
 
-def _within(name: str, value: float, low: float, high: float, unit: str, why: str) -> None:
-    if not low <= value <= high:
-        raise ValueError(f"{name} must lie in [{low:g}, {high:g}] {unit}, got {value!r}"
-                         f"{': ' + why if why else ''}")
-
-
 def check_fields(sc) -> None:
     """Each field of ``sc`` (already finite, of the right sign) within its range (module
     docstring); ``ValueError`` naming the field."""
@@ -70,14 +66,14 @@ def check_fields(sc) -> None:
                              f"got {getattr(sc, name)}: 1000 km is the most a local frame "
                              "over flat ground holds")
     for name in _LENGTHS:
-        _within(name, getattr(sc, name), LENGTH_MIN_M, COORD_MAX_M, "m", "")
+        checks.in_range(name, getattr(sc, name), LENGTH_MIN_M, COORD_MAX_M, unit="m")
     for name in _LENGTHS0:
         value = getattr(sc, name)
         if value is not None:
-            _within(name, value, 0.0, COORD_MAX_M, "m", "")
+            checks.in_range(name, value, 0.0, COORD_MAX_M, unit="m")
     for name in ("threat_speed", "v_max", "arrive_speed_tolerance"):
-        _within(name, getattr(sc, name), SPEED_MIN, SPEED_MAX, "m/s", "")
-    _within("a_max", sc.a_max, ACCEL_MIN, ACCEL_MAX, "m/s^2", "")
+        checks.in_range(name, getattr(sc, name), SPEED_MIN, SPEED_MAX, unit="m/s")
+    checks.in_range("a_max", sc.a_max, ACCEL_MIN, ACCEL_MAX, unit="m/s^2")
     if sc.dt < DT_MIN:
         raise ValueError(f"dt must be >= {DT_MIN:g} s, got {sc.dt!r}")
 
@@ -93,12 +89,14 @@ def check_derived(sc, length: float) -> None:
     accels = (sc.a_max,) if v is None else (v.a_xy, v.a_up, v.a_down)
     if v is not None:
         for name in ("v_xy", "v_up", "v_down"):
-            _within(f"vehicle.{name}", getattr(v, name), SPEED_MIN, SPEED_MAX, "m/s", "")
+            checks.in_range(f"vehicle.{name}", getattr(v, name), SPEED_MIN, SPEED_MAX,
+                            unit="m/s")
         for name in ("a_xy", "a_up", "a_down") + (("jerk",) if v.jerk is not None else ()):
-            _within(f"vehicle.{name}", getattr(v, name), ACCEL_MIN, ACCEL_MAX,
-                    "m/s^3" if name == "jerk" else "m/s^2", "")
+            checks.in_range(f"vehicle.{name}", getattr(v, name), ACCEL_MIN, ACCEL_MAX,
+                            unit="m/s^3" if name == "jerk" else "m/s^2")
         for name in ("acceptance_radius", "min_takeoff_altitude", "tracking_margin"):
-            _within(f"vehicle.{name}", getattr(v, name), 0.0, COORD_MAX_M, "m", "")
+            checks.in_range(f"vehicle.{name}", getattr(v, name), 0.0, COORD_MAX_M,
+                            unit="m")
     check_fields(sc)  # v_max, a_max again: a vehicle may have set them
     vname, aname = ("v_max", "a_max") if v is None else ("vehicle speeds", "accelerations")
     steps = (length - sc.intercept_distance) / sc.threat_speed / sc.dt

@@ -89,14 +89,16 @@ def bounded(name: str, value, high: float, *, allow_zero: bool = False) -> float
 
 
 def in_range(name: str, value, low: float, high: float, *, low_open: bool = False,
-             high_open: bool = False) -> float:
-    """A finite real in the interval from ``low`` to ``high`` (ends open as asked)."""
+             high_open: bool = False, unit: str = "") -> float:
+    """A finite real in the interval from ``low`` to ``high`` (ends open as asked; ``unit``
+    follows the interval in the message)."""
     v = real(name, value)
     below = v <= low if low_open else v < low
     above = v >= high if high_open else v > high
     if below or above:
         interval = f"{'(' if low_open else '['}{low:g}, {high:g}{')' if high_open else ']'}"
-        raise ValueError(f"{name} must lie in {interval}, got {value!r}")
+        raise ValueError(f"{name} must lie in {interval}{' ' + unit if unit else ''}, "
+                         f"got {value!r}")
     return v
 
 

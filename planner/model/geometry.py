@@ -71,16 +71,23 @@ def disk_polygons(points, radius: float) -> np.ndarray:
 DENSE_NEAREST_MAX = 256
 
 
+def _pair_squares(p: np.ndarray) -> np.ndarray:
+    """``(..., n, n)`` squared distances of the points ``(..., n, d)``: squared coordinate
+    differences summed in coordinate order (the one arithmetic both dense paths share)."""
+    s = np.zeros(p.shape[:-1] + (p.shape[-2],))
+    for a in range(p.shape[-1]):
+        d = p[..., :, None, a] - p[..., None, :, a]
+        s += d * d
+    return s
+
+
 def nearest_neighbour_distance(points) -> np.ndarray:
     """Distance [m] from each of ``points`` ``(n, d)``, ``n >= 2``, to its nearest other point
     (k-d tree: no ``n x n`` matrix, so it serves 10 000 points as well as 10; up to
     :data:`DENSE_NEAREST_MAX` points in 1-3 dimensions, all pairs)."""
     p = np.asarray(points, dtype=float)
     if p.ndim == 2 and len(p) <= DENSE_NEAREST_MAX and 1 <= p.shape[1] <= 3:
-        s = np.zeros((len(p), len(p)))
-        for a in range(p.shape[1]):
-            d = p[:, None, a] - p[None, :, a]
-            s += d * d
+        s = _pair_squares(p)
         np.fill_diagonal(s, np.inf)
         return np.sqrt(s.min(axis=1))
     from scipy.spatial import cKDTree
@@ -136,10 +143,7 @@ def least_pair_distances(points, mask=None) -> np.ndarray:
         for b in np.flatnonzero(keep.sum(axis=1) >= 2):  # k-d trees: no (n, n) array
             out[b] = nearest_neighbour_distance(p[b][keep[b]]).min()
         return out
-    s = np.zeros((rows, n, n))
-    for a in range(p.shape[2]):
-        d = p[:, :, None, a] - p[:, None, :, a]
-        s += d * d
+    s = _pair_squares(p)
     pair = keep[:, :, None] & keep[:, None, :] & ~np.eye(n, dtype=bool)
     return np.sqrt(np.where(pair, s, np.inf).min(axis=(1, 2)))
 
