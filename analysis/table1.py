@@ -254,20 +254,11 @@ def _check_resources(cfg, force: bool) -> None:
         check_run(min(cfg.trials, 50), n, steps, force=True, trials_option="--trials",
                   n_option="--sizes n =")
     per_trial = len(cfg.algorithms) * steps * sum(n * n for n in cfg.sizes)
-    if cfg.trials * per_trial > DAY_PAIR_STEPS:  # --force too: never days of chunk claims
-        raise ValueError(f"--trials {cfg.trials}: ~{cfg.trials * per_trial:.2g} UAV-pair-steps "
-                         f"would take over a day even at {PAIR_STEPS_PER_S:.0e} pair-steps/s "
-                         f"(--force lifts only the 1e10 cap): at most --trials "
-                         f"{int(DAY_PAIR_STEPS // per_trial)} here")
+    # over a day even with --force: never days of chunk claims
     check_work(cfg.trials * per_trial,
                force=force, what=f"--trials {cfg.trials} over --sizes "
-               f"{','.join(map(str, cfg.sizes))}", advice="fewer trials or smaller sizes")
-
-
-#: [1/s] the fastest measured executor rate (planner.resources: 2e6-6e6 UAV-pair-steps/s)
-PAIR_STEPS_PER_S = 6e6
-#: Most UAV-pair-steps of one sweep, --force or not: a day at that rate
-DAY_PAIR_STEPS = 86400 * PAIR_STEPS_PER_S
+               f"{','.join(map(str, cfg.sizes))}", advice="fewer trials or smaller sizes",
+               linear_in=("--trials", cfg.trials))
 
 
 def _main(args) -> int:

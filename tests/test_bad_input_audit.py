@@ -206,22 +206,38 @@ def test_long_runs_use_a_closed_form_equal_to_the_sum(k, dt, v_max, a_max):
         == pytest.approx(direct, rel=1e-12)
 
 
-def test_a_start_box_far_from_t1_is_planned_in_seconds(tmp_path, capsys):
+def test_a_start_box_far_from_t1_is_planned_without_the_step_table(tmp_path, capsys,
+                                                                     monkeypatch):
     """A start box 70 km from T1 (inside the 1000 km frame) made the makespan bound sum a
-    47 000 x 47 000 table: minutes and most of the memory. The bound it gives now: at least
-    the straight flight at v_max from the nearest corner."""
+    47 000 x 47 000 table: minutes and most of the memory. It takes the closed form now (no
+    table over TABLE_STEPS_MAX steps is built), and the bound it gives is at least the
+    straight flight at v_max from the nearest corner."""
     import math
-    import time
+
+    import numpy as np
 
     from planner import solve
+    from planner.bounds import rest
     from planner.model.scenario import Scenario
 
+    longest, closed = [0], [0]
+    table, closed_form = rest._rest_to_rest, rest._rest_to_rest_closed
+
+    def spy_table(k, *a):
+        longest[0] = max(longest[0], int(np.max(k, initial=0)))
+        return table(k, *a)
+
+    def spy_closed(k, *a):
+        closed[0] += 1
+        return closed_form(k, *a)
+
+    monkeypatch.setattr(rest, "_rest_to_rest", spy_table)
+    monkeypatch.setattr(rest, "_rest_to_rest_closed", spy_closed)
     toml = tmp_path / "far.toml"
     toml.write_text("start_low = [-50000.0, -50000.0, 0.0]\n"
                     "start_high = [-49900.0, -49900.0, 50.0]\n")
-    t0 = time.perf_counter()
     assert solve.main(["--n", "3", "--method", "hex", "--scenario", str(toml)]) == 0
-    assert time.perf_counter() - t0 < 60
+    assert longest[0] > rest.TABLE_STEPS_MAX and closed[0] >= 1  # long runs: closed form
     out = capsys.readouterr().out
     line = next(ln for ln in out.splitlines() if "deployment makespan >=" in ln)
     bound = float(line.split(":")[1].split()[0])
@@ -234,7 +250,6 @@ def test_trial_rngs_refuses_a_batch_it_cannot_make_and_starts_anywhere_at_once()
     """trial_rngs(0, 3, 10**12) and start=10**12 spawned every child up to the last (a
     hang, memory growing); the generators it makes are still child k of SeedSequence([s, n])
     exactly as SeedSequence.spawn makes them."""
-    import time
 
     import numpy as np
 
@@ -242,9 +257,10 @@ def test_trial_rngs_refuses_a_batch_it_cannot_make_and_starts_anywhere_at_once()
 
     with pytest.raises(ValueError, match="trials"):
         trial_rngs(0, 3, TRIALS_MAX + 1)
-    t0 = time.perf_counter()
-    far = trial_rngs(0, 3, 2, start=10**12)
-    assert time.perf_counter() - t0 < 1.0 and len(far) == 2
+    far = trial_rngs(0, 3, 2, start=10**12)  # made directly, not after 10^12 others
+    root = np.random.SeedSequence([0, 3])
+    assert [g.bit_generator.seed_seq.spawn_key for g in far] == \
+        [root.spawn_key + (10**12,), root.spawn_key + (10**12 + 1,)]
     for seed, n, trials, start in [(0, 3, 5, 0), (7, 50, 4, 13), (123, 1, 3, 1000)]:
         spawned = np.random.SeedSequence([seed, n]).spawn(start + trials)[start:]
         for mine, ref in zip(trial_rngs(seed, n, trials, start=start), spawned):
@@ -256,7 +272,6 @@ def test_sample_starts_refuses_more_starts_than_the_box_can_hold_at_once():
     start_separation around the starts are disjoint and lie in the box grown by half of it,
     so more than that volume holds is refused before any draw."""
     import math
-    import time
 
     import numpy as np
 
@@ -264,11 +279,12 @@ def test_sample_starts_refuses_more_starts_than_the_box_can_hold_at_once():
     sep = sc.start_separation
     grown = np.prod(np.subtract(sc.start_high, sc.start_low) + sep)
     most = int(grown / (math.pi / 6 * sep ** 3))
-    t0 = time.perf_counter()
     for n in (most + 1, 10**9):
+        rng = np.random.default_rng(0)
+        before = rng.bit_generator.state
         with pytest.raises(ValueError, match="start_separation"):
-            sc.sample_starts(n, np.random.default_rng(0))
-    assert time.perf_counter() - t0 < 1.0
+            sc.sample_starts(n, rng)
+        assert rng.bit_generator.state == before  # refused before any draw
     assert sc.sample_starts(100, np.random.default_rng(0)).shape == (100, 3)
 
 
