@@ -60,7 +60,9 @@ def compare(folder: Path, prefix: str) -> str:
         ("n", "N", ""), ("method", "layout", ""), ("coverage_pct", "coverage (%)", ".2f"),
         ("capture_prob", "capture", ".3f"), ("enclosing_radius_m", "enclosing radius (m)", ".4f"),
         ("enclosing_radius_min_m", "radius bound (m)", ".4f"),
-        ("radius_over_bound", "radius / bound", ".4f"), ("status", "status", "")])
+        ("radius_over_bound", "radius / bound", ".4f"),
+        ("enclosing_radius_min_floor_m", "bound above the floor (m)", ".4f"),
+        ("radius_over_floor_bound", "radius / floor bound", ".4f"), ("status", "status", "")])
     ex = table(read_csv(folder / "execution.csv"), [
         ("n", "N", ""), ("plan", "executor", ""), ("trials", "trials", ""),
         ("time_to_full_barrier_s", "full barrier (s)", ".2f"),
@@ -70,6 +72,7 @@ def compare(folder: Path, prefix: str) -> str:
         ("collisions", "collisions", ".0f")])
     cap = table(read_csv(folder / "capture.csv"), [
         ("n", "N", ""), ("sigma_m", "sigma (m)", ".1f"), ("capture_bound", "bound", ".4f"),
+        ("capture_bound_floor", "bound above the floor", ".4f"),
         ("hex_capture", "hex", ".4f"), ("compact_capture", "compact", ".4f"),
         ("capture_capture", "capture NLP", ".4f"),
         ("capture_gain_vs_compact", "gain vs compact", ".4f")])
