@@ -7,6 +7,13 @@ the one given), and compares the enclosing ratio ``R / r`` with the record of
 :mod:`planner.layouts.records`. It prints per ``n`` the worst ratio over the seeds, the
 record, the worst relative gap, the time per solve and the IPOPT starts (``--rows``: also
 every cell), and exits with 1 if any gap exceeds ``--tol``.
+
+The records are about disks anywhere in the plane. ``--floor D`` solves the planner's own
+problem instead: every centre at or above a line ``D r`` below ``T1`` (``--floor default``:
+the default scenario's minimum-altitude line, which binds from about n = 37). The records do
+not apply there (a floor can only raise the radius); each row is compared with the certified
+bound above the floor (:func:`planner.bounds.floor.enclosing_radius_min_floor`, docs/model.md
+§8.6) and with the record, and the run exits with 1 if a layout beats its bound.
 """
 
 from __future__ import annotations
@@ -19,23 +26,51 @@ from planner.cli import (Parser, emit, output_path, positive_int, ranged_float, 
 __all__ = ["main", "check_records"]
 
 
-def check_records(ns, seeds, *, budget=None, progress: bool = False) -> list[dict]:
-    """One row per ``(n, seed)``: ratio, record, relative gap, wall time, starts, hops."""
+def floor_halfplane(floor):
+    """``(halfplane, D)`` for ``r = 1`` of a ``--floor`` value: ``None`` (no floor),
+    ``"default"`` (the default scenario's line, exactly as the planner scales it) or a
+    distance ``D >= 0`` [r] below ``T1``."""
+    import numpy as np
+
+    if floor is None:
+        return None, None
+    if floor == "default":
+        from planner.bounds.layout import floor_distance
+        from planner.layouts.base import altitude_halfplane
+        from planner.model.scenario import Scenario
+
+        sc = Scenario()
+        g, h = altitude_halfplane(sc)
+        return (g, h / sc.safety_radius), floor_distance(sc) / sc.safety_radius
+    return (np.array([0.0, 1.0]), -float(floor)), float(floor)
+
+
+def check_records(ns, seeds, *, budget=None, progress: bool = False,
+                  floor=None) -> list[dict]:
+    """One row per ``(n, seed)``: ratio, record, relative gap, wall time, starts, hops;
+    with ``floor`` (:func:`floor_halfplane`) also the bound above it and the gap to it."""
     from tqdm.auto import tqdm
 
+    from planner.bounds.floor import enclosing_radius_min_floor
     from planner.layouts import nlp
     from planner.layouts.records import RECORDS
     from planner.model.rng import layout_rng
 
+    halfplane, depth = floor_halfplane(floor)
     rows = []
     jobs = [(n, s) for n in ns for s in seeds]
     for n, s in tqdm(jobs, desc="records", unit="solve", disable=not progress):
         t0 = time.perf_counter()
-        res = nlp.solve_compact(n, 1.0, rng=layout_rng(s, n), budget=budget)
+        res = nlp.solve_compact(n, 1.0, rng=layout_rng(s, n), budget=budget,
+                                halfplane=halfplane)
         wall = time.perf_counter() - t0
-        rows.append({"n": n, "seed": s, "ratio": res.objective, "record": RECORDS[n],
-                     "gap": res.objective / RECORDS[n] - 1.0, "time_s": wall,
-                     "starts": res.starts, "hops": res.hops, "status": res.status})
+        row = {"n": n, "seed": s, "ratio": res.objective, "record": RECORDS[n],
+               "gap": res.objective / RECORDS[n] - 1.0, "time_s": wall,
+               "starts": res.starts, "hops": res.hops, "status": res.status}
+        if depth is not None:
+            bound = enclosing_radius_min_floor(n, 1.0, depth)
+            row.update(floor_r=depth, bound=bound, gap_to_bound=res.objective / bound - 1.0)
+        rows.append(row)
     return rows
 
 
@@ -51,17 +86,26 @@ def summarise(rows: list[dict]) -> list[dict]:
                     "time_mean_s": sum(times) / len(times), "time_max_s": max(times),
                     "starts_mean": sum(r["starts"] for r in mine) / len(mine),
                     "seeds": len(mine)})
+        if "bound" in worst:
+            out[-1].update(bound=worst["bound"], gap_to_bound=worst["gap_to_bound"],
+                           beats_bound=any(r["ratio"] < r["bound"] for r in mine))
     return out
 
 
 def format_summary(summary: list[dict], tol: float) -> str:
-    head = (f"{'n':>3s} {'ratio':>12s} {'record':>12s} {'worst gap':>10s} {'seed':>4s} "
-            f"{'mean s':>7s} {'max s':>7s} {'starts':>6s}")
+    floor = bool(summary) and "bound" in summary[0]
+    head = (f"{'n':>3s} {'ratio':>12s} {'record':>12s} {'worst gap':>10s} "
+            + (f"{'floor bound':>12s} {'to bound':>9s} " if floor else "")
+            + f"{'seed':>4s} {'mean s':>7s} {'max s':>7s} {'starts':>6s}")
     lines = [head, "-" * len(head)]
     for r in summary:
-        flag = "" if r["gap"] <= tol else "  MISSED"
+        if floor:  # the record does not apply above a floor; a beaten bound is a defect
+            flag = "  BEATS THE BOUND" if r["beats_bound"] else ""
+        else:
+            flag = "" if r["gap"] <= tol else "  MISSED"
         lines.append(f"{r['n']:3d} {r['ratio']:12.8f} {r['record']:12.8f} {r['gap']:10.2e} "
-                     f"{r['worst_seed']:4d} {r['time_mean_s']:7.2f} {r['time_max_s']:7.2f} "
+                     + (f"{r['bound']:12.8f} {r['gap_to_bound']:9.2e} " if floor else "")
+                     + f"{r['worst_seed']:4d} {r['time_mean_s']:7.2f} {r['time_max_s']:7.2f} "
                      f"{r['starts_mean']:6.1f}{flag}")
     return "\n".join(lines)
 
@@ -105,6 +149,11 @@ MAX_SOLVES = int(86400 / SOLVE_S_MIN)
 MAX_HOPS = int(86400 / SOLVE_S_MIN)
 
 
+def _floor(text: str):
+    """argparse type: ``default`` or a distance in ``[0, 1e6]`` [r]."""
+    return "default" if text == "default" else ranged_float(0.0, 1e6)(text)
+
+
 def _parser() -> Parser:
     p = Parser(prog="python -m analysis.records_check",
                description="Does the default compact search reach the best-known "
@@ -117,7 +166,11 @@ def _parser() -> Parser:
                    help=f"basin hops per chain, at most {MAX_HOPS} (None: the default "
                         "budget's for n)")
     p.add_argument("--tol", type=ranged_float(0.0, 1.0, low_open=True), default=1e-4,
-                   help="largest relative gap that passes, in (0, 1]")
+                   help="largest relative gap that passes, in (0, 1] (not with --floor)")
+    p.add_argument("--floor", type=_floor, default=None, metavar="D",
+                   help="solve above a line D r below T1, or the stock scenario's "
+                        "minimum-altitude line with D = 'default', and compare with the bound "
+                        "above it as well as the record (which is for disks anywhere)")
     p.add_argument("--json", metavar="PATH", help="write rows and summary as JSON ('-' = stdout)")
     p.add_argument("--rows", action="store_true", help="also print one line per (n, seed)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -147,16 +200,20 @@ def _main(args) -> int:
 
     budget = SearchBudget(hops=args.hops)
     t0 = time.perf_counter()
-    rows = check_records(ns, list(args.seeds), budget=budget, progress=not args.no_progress)
+    rows = check_records(ns, list(args.seeds), budget=budget, progress=not args.no_progress,
+                         floor=args.floor)
     total = time.perf_counter() - t0
     summary = summarise(rows)
     worst = max(summary, key=lambda r: r["gap"])
     doc = {"seeds": list(args.seeds), "tol": args.tol, "hops": args.hops, "total_s": total,
-           "worst_gap": worst["gap"], "worst_n": worst["n"], "summary": summary, "rows": rows}
+           "floor": args.floor, "worst_gap": worst["gap"], "worst_n": worst["n"],
+           "summary": summary, "rows": rows}
     emit(args.json, doc, lambda: (format_rows(rows, args.tol) + "\n\n" if args.rows else "")
          + format_summary(summary, args.tol)
          + f"\n\nworst gap {worst['gap']:.2e} at n = {worst['n']}; "
            f"total {total:.0f} s for {len(rows)} solves")
+    if args.floor is not None:
+        return 1 if any(r["beats_bound"] for r in summary) else 0
     return 0 if all(r["gap"] <= args.tol for r in summary) else 1
 
 
