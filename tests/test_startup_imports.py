@@ -53,41 +53,50 @@ def test_a_small_solve_loads_no_pandas_and_no_cvxpy():
     assert "scipy.optimize" in got["loaded"] and got["after_runner"]
 
 
+#: planner.simulate's clock replaced by one that reads 1, 2, 3, ... ms, one tick per reading:
+#: the accounting is checked in readings, exactly, whatever the machine's speed or load
 _TIMED = """
-import json, sys, time
+import json, sys, types
 import planner.simulate as s
+ticks = [0]
+def clock():
+    ticks[0] += 1
+    return ticks[0] * 1e-3
+s.time = types.SimpleNamespace(perf_counter=clock)
 calls = []
 real = s.start_up
 def spy(*a, **k):
-    calls.append(time.perf_counter())
+    calls.append({"since": k.get("since"), "engine": "planner.executor.engine" in sys.modules})
     value = real(*a, **k)
-    calls.append(time.perf_counter())
+    calls.append(ticks[0])  # start_up's last reading
     return value
 s.start_up = spy
 import io, contextlib
 buf = io.StringIO()
-t0 = time.perf_counter()
 with contextlib.redirect_stdout(buf):
     rc = s.main(["--n", "4", "--trials", "2", "--json", "-"])
 doc = json.loads(buf.getvalue())
-print("@@" + json.dumps({"rc": rc, "startup": doc["startup_s"], "trials":
-                         doc["wall_s_per_trial"] * 2, "main": time.perf_counter() - t0,
-                         "before_start_up": calls[0] - t0, "own": calls[1] - calls[0]}))
+print("@@" + json.dumps({"rc": rc, "startup": doc["startup_s"],
+                         "trials": doc["wall_s_per_trial"] * 2, "readings": ticks[0],
+                         "since": calls[0]["since"], "engine_before": calls[0]["engine"],
+                         "last_start_up_reading": calls[1]}))
 """
 
 
 def test_the_printed_start_up_counts_what_the_command_did_before_its_trials():
-    """It includes the imports and checks made before :func:`start_up` is called (the
-    executor's modules are imported by the resource check), and it and the trials fit in
-    the command's own time."""
+    """It counts from the command's first reading of the clock, so the imports and checks
+    made before :func:`start_up` is called (the executor's modules are imported by the
+    resource check) are in it, and it ends at start_up's last reading; the trials come
+    after it."""
     out = subprocess.run([sys.executable, "-c", _TIMED], capture_output=True, text=True,
                          check=True, timeout=600).stdout
     got = json.loads(next(x for x in out.splitlines() if x.startswith("@@"))[2:])
     assert got["rc"] == 0
-    assert got["before_start_up"] > 0.02  # numpy and the executor, at least
-    # start_up's own time and everything before it, less the call into main (microseconds)
-    assert got["startup"] >= got["before_start_up"] + got["own"] - 0.02
-    assert got["startup"] + got["trials"] <= got["main"]
+    assert got["since"] == pytest.approx(1e-3)  # main's first reading: the command's start
+    assert got["engine_before"]  # the resource check had imported the executor already
+    assert got["startup"] == pytest.approx((got["last_start_up_reading"] - 1) * 1e-3)
+    # the trials are timed after start-up, within the readings the command made
+    assert got["startup"] + got["trials"] <= got["readings"] * 1e-3
 
 
 def _tree_nearest(p):
