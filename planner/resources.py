@@ -37,7 +37,8 @@ from planner.model import checks
 __all__ = ["BASE_BYTES", "PAIR_BYTES", "UAV_BYTES", "TRAJECTORY_BYTES", "MAX_PAIR_STEPS",
            "MAX_STEPS", "RunCost", "run_cost", "available_bytes", "check_run", "max_trials",
            "max_n", "format_bytes", "PAIR_STEPS_PER_S", "DAY_PAIR_STEPS", "MAX_LAYOUT_N",
-           "MAX_NLP_N", "NLP_SECONDS_AT_CAP", "NLP_GROWTH", "DAY_S", "nlp_seconds",
+           "MAX_NLP_N", "NLP_SECONDS_PER_ITERATION", "NLP_ITERATIONS_MIN",
+           "NLP_SECONDS_AT_CAP", "NLP_GROWTH", "DAY_S", "nlp_seconds",
            "nlp_day_n", "check_nlp_total", "check_layout_size", "check_work"]
 
 BASE_BYTES = 100e6  #: [B] the process before any array (interpreter, numpy, scipy)
@@ -69,17 +70,21 @@ MAX_LAYOUT_N = 2000
 #: n = 250..900 in 1.3..35 s, capture n = 250..800 in 11..41 s, its compact seed included).
 #: Above them the rounds vary more: compact n = 1000 took 129 s (8 trust-region rounds).
 MAX_NLP_N = {"compact": 900, "capture": 800}
-#: [s] one default search at the cap of :data:`MAX_NLP_N`, and the growth exponent above it:
-#: the day guard (:func:`nlp_seconds`), which ``--force`` never lifts, estimates a search at
-#: ``n`` as ``NLP_SECONDS_AT_CAP[m] * (n / MAX_NLP_N[m]) ** NLP_GROWTH``. Measured with
-#: ``python -m analysis.nlp_scale --compact-n 450,900 --capture-n 400,800`` (seed 0, the
-#: default scenario, 2 quiet cores): compact 5.9 s in 200 IPOPT iterations at n = 450 and
-#: 37.2 s in 467 at 900; capture 45.0 s in 1566 at 400 and 42.2 s in 568 at 800. The time of
-#: one iteration grew as n^1.44 (compact) and n^1.37 (capture); the iteration count grew for
-#: compact and fell for capture, so the model grows by the least per-iteration exponent
-#: alone (the whole compact search grew as n^2.66): an estimate that errs short.
-NLP_SECONDS_AT_CAP = {"compact": 37.2, "capture": 42.2}
+#: The day guard (:func:`nlp_seconds`), which ``--force`` never lifts, estimates one default
+#: search at ``n`` as ``NLP_ITERATIONS_MIN`` IPOPT iterations of
+#: ``NLP_SECONDS_PER_ITERATION[m] * (n / MAX_NLP_N[m]) ** NLP_GROWTH`` seconds each. Measured
+#: with ``python -m analysis.nlp_scale`` (seed 0, the default scenario, 2 quiet cores):
+#: compact 5.9 s in 200 iterations at n = 450, 37.2 s in 467 at 900 and 47.9 s in 233 at
+#: 1800; capture 45.0 s in 1566 at 400 and 42.2 s in 568 at 800. One iteration's time grew
+#: as n^1.44 and n^1.37 up to the caps and n^1.37 from 900 to 1800; the iteration count
+#: went both ways (a capture search includes a compact one, so it makes at least as many).
+#: So: the time per iteration at the cap, the least growth, the fewest iterations seen --
+#: an estimate that errs short (1800 in 41 s estimated, 47.9 s measured).
+NLP_SECONDS_PER_ITERATION = {"compact": 37.2 / 467, "capture": 42.2 / 568}  #: [s] at the cap
+NLP_ITERATIONS_MIN = 200
 NLP_GROWTH = 1.37
+#: [s] the estimate at the cap of :data:`MAX_NLP_N`
+NLP_SECONDS_AT_CAP = {m: s * NLP_ITERATIONS_MIN for m, s in NLP_SECONDS_PER_ITERATION.items()}
 
 
 @dataclass(frozen=True)

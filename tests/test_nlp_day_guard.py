@@ -28,9 +28,10 @@ def _most(message: str, option: str) -> int:
 
 
 @pytest.mark.parametrize("method", ["compact", "capture"])
-def test_the_estimate_grows_with_n_and_equals_the_measured_time_at_the_cap(method):
+def test_the_estimate_grows_with_n_and_is_the_fewest_iterations_at_the_cap(method):
     cap = MAX_NLP_N[method]
-    assert nlp_seconds(cap, method) == resources.NLP_SECONDS_AT_CAP[method]
+    assert nlp_seconds(cap, method) == pytest.approx(
+        resources.NLP_ITERATIONS_MIN * resources.NLP_SECONDS_PER_ITERATION[method])
     times = [nlp_seconds(n, method) for n in (cap, 2 * cap, 4 * cap)]
     assert times[0] < times[1] < times[2]
     # a power law: doubling n multiplies the time by the same factor, 2 ** growth
